@@ -1,0 +1,127 @@
+"""The joint agent's configuration: one frozen, validated dataclass (angles in degrees, times in seconds).
+
+The paper (section 2.2) names epsilon, learning rate, epsilon decay and discount but gives no values; the
+defaults below are ours, chosen so that the toy joint in ``biplab.rl.toy`` learns within tens of episodes.
+The paper writes "alpha" for both the reward's rate (eq. 5) and the learning rate (eq. 6), and both
+"lambda" and "gamma" for the discount: here they are ``reward_alpha``, ``learning_rate`` and ``gamma``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+# Algorithm names; their behaviour is registered in biplab.rl.algorithms (kept in step by a test).
+ALGORITHM_NAMES = ("paper_threshold", "paper_decay", "q_learning")
+# "abs": exp(-reward_alpha * |goal - current|), at most 1; "signed": the literal eq. (5), > 1 past the goal.
+REWARD_FORMS = ("abs", "signed")
+# How the tie between equal greedy Q values is broken when selecting an action.
+TIE_BREAKS = ("random", "lowest")
+# What the update bootstraps from on the tick that reaches the goal (the episode ends there):
+# "absorbing": the joint holds the goal, earning this tick's reward forever: target = r / (1 - gamma);
+# "table": eq. (6) literally: target = r + gamma * max_a' Q(s_goal, a') (0 unless s_goal is visited elsewhere).
+GOAL_VALUES = ("absorbing", "table")
+
+
+def _in_unit_interval(name: str, value: float) -> None:
+    if not (0.0 <= value <= 1.0):
+        raise ValueError(f"{name} must lie in [0, 1], got {value!r}")
+
+
+def _positive(name: str, value: float) -> None:
+    if not (value > 0.0 and math.isfinite(value)):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+
+
+def _one_of(name: str, value: str, known: tuple[str, ...]) -> None:
+    if value not in known:
+        raise ValueError(f"unknown {name} {value!r}; known: {', '.join(known)}")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Configuration of one tabular joint agent (one per hip, knee and ankle of each leg)."""
+
+    # Learning rule, one of ALGORITHM_NAMES (see biplab.rl.algorithms for what each does).
+    algorithm: str = "paper_threshold"
+    # State space: the joint angle (deg) over [lo_deg, hi_deg], cut into bins of bin_width_deg.
+    # The defaults are Table 2's hip pitch range; the loop passes each joint's own range.
+    lo_deg: float = -15.0
+    hi_deg: float = 100.0
+    bin_width_deg: float = 1.0
+    # Actions: angle increments (deg), increments_per_side evenly spaced magnitudes up to max_step_deg on
+    # each side of 0 (the rate limit: no command changes the joint by more than max_step_deg per tick).
+    max_step_deg: float = 5.0
+    increments_per_side: int = 2
+    # Whether "hold" (increment 0) is an action; off by default, since holding never nears the goal.
+    include_zero_action: bool = False
+    # Exploration parameter (and, for paper_decay, the per-episode retention factor of the Q table).
+    epsilon: float = 0.9
+    # Per-learning-episode decay of epsilon (paper_threshold multiplies it in once, as the paper writes).
+    epsilon_decay: float = 0.95
+    # Step size of eq. (6).
+    learning_rate: float = 0.5
+    # Discount of eq. (6) (the paper's lambda).
+    gamma: float = 0.9
+    # Rate of eq. (5), per degree.
+    reward_alpha: float = 0.1
+    reward_form: str = "abs"
+    # |goal - current| <= this (deg) counts as reached; None means half a bin.
+    goal_tolerance_deg: float | None = None
+    goal_value: str = "absorbing"
+    tie_break: str = "random"
+    # Control tick (s) of the loop driving the agent, and the longest time (s) the joint may dwell in one state.
+    dt_s: float = 0.02
+    stuck_seconds: float = 10.0
+    # Whether execution-phase ticks also update Q (and apply forgetting); off: execution only reads.
+    execution_updates_q: bool = False
+
+    def __post_init__(self) -> None:
+        _one_of("algorithm", self.algorithm, ALGORITHM_NAMES)
+        _one_of("reward_form", self.reward_form, REWARD_FORMS)
+        _one_of("tie_break", self.tie_break, TIE_BREAKS)
+        _one_of("goal_value", self.goal_value, GOAL_VALUES)
+        for name in ("epsilon", "epsilon_decay", "gamma"):
+            _in_unit_interval(name, getattr(self, name))
+        for name in ("learning_rate", "reward_alpha", "bin_width_deg", "max_step_deg", "dt_s", "stuck_seconds"):
+            _positive(name, getattr(self, name))
+        if not (math.isfinite(self.lo_deg) and math.isfinite(self.hi_deg)) or self.lo_deg >= self.hi_deg:
+            raise ValueError(f"lo_deg must be below hi_deg, got lo_deg={self.lo_deg!r}, hi_deg={self.hi_deg!r}")
+        if isinstance(self.increments_per_side, bool) or not isinstance(self.increments_per_side, int):
+            raise ValueError(f"increments_per_side must be an int, got {self.increments_per_side!r}")
+        if self.increments_per_side < 1:
+            raise ValueError(f"increments_per_side must be at least 1, got {self.increments_per_side!r}")
+        if self.goal_tolerance_deg is not None and not (0.0 <= self.goal_tolerance_deg < math.inf):
+            raise ValueError(f"goal_tolerance_deg must be None or >= 0, got {self.goal_tolerance_deg!r}")
+        if self.goal_value == "absorbing" and self.gamma >= 1.0:
+            raise ValueError("gamma must be below 1 when goal_value is 'absorbing' (r / (1 - gamma) is infinite)")
+
+    @property
+    def n_states(self) -> int:
+        """Number of angle bins covering [lo_deg, hi_deg] (the last one may be narrower)."""
+        return max(1, math.ceil((self.hi_deg - self.lo_deg) / self.bin_width_deg - 1e-9))
+
+    @property
+    def tolerance_deg(self) -> float:
+        """Goal tolerance in degrees (half a bin unless set)."""
+        return self.bin_width_deg / 2 if self.goal_tolerance_deg is None else self.goal_tolerance_deg
+
+    @property
+    def stuck_ticks(self) -> int:
+        """Most consecutive control ticks the joint may start in one state (stuck_seconds / dt_s, at least 1)."""
+        return max(1, math.floor(self.stuck_seconds / self.dt_s + 1e-9))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of every field (for the run record and checkpoints)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> AgentConfig:
+        """Build from a mapping; unknown keys raise ValueError naming them."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown AgentConfig keys: {', '.join(unknown)}")
+        return cls(**dict(data))

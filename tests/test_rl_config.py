@@ -1,0 +1,92 @@
+"""AgentConfig: validation messages name the field, from_dict rejects unknown keys, derived values."""
+
+import pytest
+
+from biplab.rl.config import ALGORITHM_NAMES, AgentConfig
+
+
+@pytest.mark.parametrize("field", ["epsilon", "epsilon_decay", "gamma"])
+@pytest.mark.parametrize("value", [-0.01, 1.01])
+def test_unit_interval_fields(field, value):
+    with pytest.raises(ValueError, match=rf"^{field} must lie in \[0, 1\], got {value}$"):
+        AgentConfig(**{field: value})
+
+
+@pytest.mark.parametrize(
+    "field", ["learning_rate", "reward_alpha", "bin_width_deg", "max_step_deg", "dt_s", "stuck_seconds"]
+)
+@pytest.mark.parametrize("value", [0.0, -1.0, float("inf")])
+def test_positive_fields(field, value):
+    with pytest.raises(ValueError, match=rf"^{field} must be positive and finite"):
+        AgentConfig(**{field: value})
+
+
+def test_bounds_of_unit_interval_are_allowed():
+    cfg = AgentConfig(epsilon=0.0, epsilon_decay=1.0, gamma=0.0)
+    assert (cfg.epsilon, cfg.epsilon_decay, cfg.gamma) == (0.0, 1.0, 0.0)
+    assert AgentConfig(gamma=1.0, goal_value="table").gamma == 1.0
+
+
+def test_gamma_one_with_absorbing_goal_is_rejected():
+    with pytest.raises(ValueError, match="gamma must be below 1 when goal_value is 'absorbing'"):
+        AgentConfig(gamma=1.0)
+
+
+def test_unknown_algorithm_lists_known():
+    with pytest.raises(ValueError, match="unknown algorithm 'sarsa'; known: paper_threshold, paper_decay, q_learning"):
+        AgentConfig(algorithm="sarsa")
+
+
+@pytest.mark.parametrize(
+    ("field", "value"), [("reward_form", "square"), ("tie_break", "first"), ("goal_value", "zero")]
+)
+def test_unknown_named_options(field, value):
+    with pytest.raises(ValueError, match=rf"^unknown {field} '{value}'; known: "):
+        AgentConfig(**{field: value})
+
+
+@pytest.mark.parametrize(("lo", "hi"), [(10.0, 10.0), (20.0, 10.0)])
+def test_lo_must_be_below_hi(lo, hi):
+    with pytest.raises(ValueError, match=rf"^lo_deg must be below hi_deg, got lo_deg={lo}, hi_deg={hi}$"):
+        AgentConfig(lo_deg=lo, hi_deg=hi)
+
+
+@pytest.mark.parametrize("value", [0, -2, 1.5, True])
+def test_increments_per_side(value):
+    with pytest.raises(ValueError, match="^increments_per_side must be"):
+        AgentConfig(increments_per_side=value)
+
+
+def test_goal_tolerance():
+    with pytest.raises(ValueError, match="^goal_tolerance_deg must be None or >= 0"):
+        AgentConfig(goal_tolerance_deg=-0.1)
+    assert AgentConfig(bin_width_deg=2.0).tolerance_deg == 1.0  # default: half a bin
+    assert AgentConfig(goal_tolerance_deg=0.25).tolerance_deg == 0.25
+
+
+def test_stuck_ticks():
+    # 10 s at a 0.02-s tick = 500 ticks; 10 s at 0.3 s = floor(33.3) = 33; shorter than a tick -> 1
+    assert AgentConfig().stuck_ticks == 500
+    assert AgentConfig(dt_s=0.3).stuck_ticks == 33
+    assert AgentConfig(dt_s=0.1, stuck_seconds=0.3).stuck_ticks == 3  # 0.3 / 0.1 = 2.9999999999999996
+    assert AgentConfig(dt_s=1.0, stuck_seconds=0.5).stuck_ticks == 1
+
+
+def test_frozen():
+    cfg = AgentConfig()
+    with pytest.raises(AttributeError):
+        cfg.epsilon = 0.1  # type: ignore[misc]
+
+
+def test_from_dict_round_trip_and_unknown_keys():
+    cfg = AgentConfig(algorithm="paper_decay", epsilon=0.7, lo_deg=0.0, hi_deg=40.0)
+    assert AgentConfig.from_dict(cfg.to_dict()) == cfg
+    assert AgentConfig.from_dict({"gamma": 0.5}).gamma == 0.5
+    with pytest.raises(ValueError, match="^unknown AgentConfig keys: alpha, lambda_$"):
+        AgentConfig.from_dict({"lambda_": 0.9, "alpha": 0.1, "gamma": 0.5})
+
+
+def test_algorithm_names_match_the_registry():
+    from biplab.rl.algorithms import ALGORITHMS
+
+    assert tuple(ALGORITHMS) == ALGORITHM_NAMES
