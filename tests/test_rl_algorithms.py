@@ -9,7 +9,8 @@ from biplab.rl.config import AgentConfig
 
 def test_registry_and_unknown_name():
     assert list(ALGORITHMS) == ["paper_threshold", "paper_decay", "q_learning"]
-    with pytest.raises(ValueError, match="^unknown algorithm 'sarsa'; known: paper_threshold, paper_decay, q_learning$"):
+    known = "paper_threshold, paper_decay, q_learning"
+    with pytest.raises(ValueError, match=f"^unknown algorithm 'sarsa'; known: {known}$"):
         get_algorithm("sarsa")
     assert [get_algorithm(n).forgets for n in ALGORITHMS] == [False, True, False]
 
