@@ -1,0 +1,76 @@
+"""Zero-moment point and support polygon: pure functions on arrays (metres, newtons, seconds)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+GRAVITY = 9.81  # m/s^2
+
+
+def centre_of_pressure(points: np.ndarray, normal_forces: np.ndarray) -> np.ndarray | None:
+    """Return the force-weighted mean (x, y) of contact points, or None when no force acts."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    forces = np.clip(np.asarray(normal_forces, dtype=float).reshape(-1), 0.0, None)
+    total = forces.sum()
+    if points.shape[0] == 0 or total <= 0.0:
+        return None
+    return (points[:, :2] * forces[:, None]).sum(axis=0) / total
+
+
+def cart_table_zmp(com: np.ndarray, com_acc: np.ndarray, com_height: float | None = None) -> np.ndarray:
+    """Return the cart-table ZMP of eq. (3): p = c_xy - (z_c / g) * c''_xy.
+
+    ``com_height`` is the height of the CoM above the floor (the table's height); it defaults to ``com[2]``.
+    """
+    com = np.asarray(com, dtype=float)
+    acc = np.asarray(com_acc, dtype=float)
+    z_c = float(com[2]) if com_height is None else float(com_height)
+    return com[:2] - (z_c / GRAVITY) * acc[:2]
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Return the convex hull of 2-D points, counter-clockwise, without repeating the first vertex."""
+    pts = np.unique(np.round(np.asarray(points, dtype=float).reshape(-1, 2), 9), axis=0)
+    if len(pts) <= 2:
+        return pts
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[np.ndarray] = []
+    for p in pts:  # Andrew's monotone chain; pts are sorted by x then y by np.unique
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list[np.ndarray] = []
+    for p in pts[::-1]:
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def signed_margin(point: np.ndarray, hull: np.ndarray) -> float:
+    """Return the distance from ``point`` to the hull's boundary: positive inside, negative outside.
+
+    A hull of fewer than three vertices has no inside; the margin is then minus the distance to it
+    (``-inf`` for an empty hull).
+    """
+    p = np.asarray(point, dtype=float)[:2]
+    hull = np.asarray(hull, dtype=float).reshape(-1, 2)
+    if len(hull) == 0:
+        return float("-inf")
+    if len(hull) == 1:
+        return -float(np.linalg.norm(p - hull[0]))
+    edges = np.roll(hull, -1, axis=0) - hull
+    rel = p - hull
+    lengths = np.linalg.norm(edges, axis=1)
+    lengths[lengths == 0] = 1e-12
+    t = np.clip((rel * edges).sum(axis=1) / lengths**2, 0.0, 1.0)
+    nearest = hull + edges * t[:, None]
+    distance = float(np.min(np.linalg.norm(p - nearest, axis=1)))
+    if len(hull) < 3:
+        return -distance
+    # Counter-clockwise hull: inside when left of every edge.
+    cross = edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]
+    return distance if np.all(cross >= 0) else -distance

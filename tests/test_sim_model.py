@@ -1,0 +1,135 @@
+"""The biped model and task: structure, conformance to dm_env, determinism, accessors."""
+
+import math
+
+import numpy as np
+import pytest
+from absl.testing import absltest  # noqa: F401  (dm_env's mixin is unittest-based)
+from dm_env import test_utils
+
+import biplab.sim as sim
+from biplab.sim import body, camera, walk_to_object
+
+
+@pytest.fixture(scope="module")
+def env():
+    return sim.load(seed=7)
+
+
+def test_ten_hinges_free_root_and_table2_ranges(env):
+    m = env.physics.model
+    names = [m.id2name(i, "joint") for i in range(m.njnt)]
+    assert names[0] == "root" and m.jnt_type[0] == 0  # mjJNT_FREE
+    assert tuple(names[1:]) == body.JOINTS and len(body.JOINTS) == 10
+    assert all(m.jnt_type[i] == 3 for i in range(1, m.njnt))  # mjJNT_HINGE
+    ranges = body.joint_ranges()
+    for i, name in enumerate(body.JOINTS, start=1):
+        np.testing.assert_allclose(np.degrees(m.jnt_range[i]), ranges[name], atol=1e-9)
+    assert ranges["left_hip_pitch"] == (-15.0, 100.0) and ranges["right_hip_pitch"] == (-100.0, 15.0)
+    assert ranges["left_knee_pitch"] == (0.0, 100.0)
+    assert body.joint_ranges("text")["left_knee_pitch"] == (-45.0, 45.0)
+    assert m.neq == 0 and m.nu == 10  # no welds or equality constraints; one servo per hinge
+
+
+def test_table1_sizes_in_the_model(env):
+    m = env.physics.model
+    foot = m.geom_size[m.name2id("left_foot", "geom")] * 2
+    np.testing.assert_allclose(foot, [0.240, 0.090, 0.100])
+    torso = m.geom_size[m.name2id("torso", "geom")] * 2
+    assert torso[1] == pytest.approx(0.150) and torso[2] == pytest.approx(0.330)
+    knee = m.body_pos[m.name2id("left_shank", "body")]
+    ankle = m.body_pos[m.name2id("left_foot", "body")]
+    assert -knee[2] == pytest.approx(0.380) and -ankle[2] == pytest.approx(0.380)
+    assert m.opt.gravity[2] == pytest.approx(-9.81)
+
+
+def test_camera_is_fixed_in_the_torso(env):
+    m = env.physics.model
+    cam = m.name2id("torso_camera", "camera")
+    assert m.cam_bodyid[cam] == m.name2id("torso", "body")
+
+
+def test_start_pose_and_goals_are_inside_the_ranges():
+    ranges = body.joint_ranges()
+    pose = body.start_pose()
+    assert pose["right_ankle_pitch"] == 0 and pose["right_knee_pitch"] == -25 and pose["right_hip_pitch"] == -15
+    assert pose["left_knee_pitch"] == 25 and pose["left_hip_pitch"] == 15
+    for name, value in pose.items():
+        lo, hi = ranges[name]
+        assert lo <= value <= hi, name
+    for (leg, joint), value in body.goals().items():
+        lo, hi = ranges[f"{leg}_{body.RL_DOF[joint]}"]
+        assert lo <= value <= hi, (leg, joint)
+
+
+def test_reset_puts_the_start_pose_with_flat_feet_on_the_floor(env):
+    env.reset()
+    p = env.physics
+    angles = p.joint_angles()
+    for name, value in body.start_pose().items():
+        assert angles[name] == pytest.approx(value, abs=1e-9)
+    for geom in walk_to_object.FOOT_GEOMS:
+        assert walk_to_object._lowest_point(p, geom) == pytest.approx(1e-4, abs=1e-6)
+        rot = p.data.geom_xmat[p.model.name2id(geom, "geom")].reshape(3, 3)
+        assert rot[2, 2] == pytest.approx(1.0, abs=1e-9)  # sole level
+
+
+def test_objects_placed_by_seed_and_target_in_front():
+    a, b, c = (sim.load(seed=s) for s in (11, 11, 12))
+    for e in (a, b, c):
+        e.reset()
+    pa, pb, pc = (e.physics.object_positions() for e in (a, b, c))
+    assert all(np.array_equal(pa[k], pb[k]) for k in pa)
+    assert any(not np.array_equal(pa[k], pc[k]) for k in pa)
+    phys = a.physics
+    target = phys.object_positions()[phys.target_label()]
+    assert 2.0 <= math.hypot(*target[:2]) <= 4.0
+    assert abs(math.degrees(math.atan2(target[1], target[0]))) <= 45.0
+    assert phys.target_label() in walk_to_object.OBJECT_LABELS
+
+
+def test_unknown_task_and_option_names():
+    with pytest.raises(ValueError, match="walk_to_object"):
+        sim.load("run_away")
+    with pytest.raises(ValueError, match="knee_rang"):
+        sim.load(knee_rang="text")
+    with pytest.raises(ValueError, match="knee_range"):
+        sim.load(knee_range="sideways")
+
+
+def test_same_seed_same_trajectory():
+    def rollout(seed):
+        e = sim.load(seed=seed)
+        e.reset()
+        rng = np.random.default_rng(0)
+        spec = e.action_spec()
+        out = []
+        for _ in range(30):
+            a = np.array([body.start_pose()[n] for n in body.JOINTS]) + rng.normal(0, 2, spec.shape)
+            ts = e.step(np.clip(a, spec.minimum, spec.maximum))
+            out.append(ts.observation["joint_angles_deg"].copy())
+        return np.array(out), e.physics.data.qpos.copy()
+
+    (a, qa), (b, qb) = rollout(5), rollout(5)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(qa, qb)
+
+
+def test_camera_render_and_model(env):
+    env.reset()
+    img, cam = camera.render(env.physics, width=64, height=48)
+    assert img.shape == (48, 64, 3) and img.dtype == np.uint8
+    assert (cam.width, cam.height) == (64, 48)
+    # The camera sits in the torso, looking forward: a point 3 m ahead at camera height projects near centre.
+    ahead = cam.position + cam.rotation @ np.array([0.0, 0.0, -3.0])
+    u, v, depth = cam.project(ahead)[0]
+    assert (u, v, depth) == pytest.approx((cam.cx, cam.cy, 3.0), abs=1e-6)
+    with pytest.raises(ValueError, match="width"):
+        camera.render(env.physics, width=8, height=48)
+
+
+class WalkToObjectConformance(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    """dm_env's own conformance test."""
+
+    def make_object_under_test(self):
+        return sim.load(seed=0)
