@@ -322,6 +322,19 @@ class WalkToObject(base.Task):
             if other != label:
                 put(other, (1.5, 6.0), math.radians(70.0))
 
+    def move_target(self, physics: Physics, heading: float, origin: tuple[float, float]) -> None:
+        """Move the target to a new random place ``target_distance_m`` away within the bearing of ``heading``."""
+        rnd = self.random
+        label = physics.target_label()
+        others = [p[:2] for name, p in physics.object_positions().items() if name != label]
+        for _ in range(200):
+            r = rnd.uniform(*self._distance)
+            a = heading + rnd.uniform(-self._bearing, self._bearing)
+            xy = (origin[0] + r * math.cos(a), origin[1] + r * math.sin(a))
+            if all(math.dist(xy, q) >= 0.8 for q in others):
+                break
+        physics.set_object_position(label, xy)
+
     def _randomise_light(self, physics: Physics) -> None:
         rnd = self.random
         light = physics.model.name2id("sun", "light")

@@ -1,0 +1,151 @@
+"""Scripted walk (no learning) toward the target object: ``python -m biplab.sim.walk --strides N --seed S``.
+
+Each time the robot has stopped in front of the target, the target moves to a new random place 2-4 m away within
++-45 deg of the robot's heading and the walk goes on (the paper's dynamic environment). With ``--json`` the
+command prints one JSON object of the measurements; otherwise a short table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+import biplab.sim as sim
+from biplab.sim import walk_to_object, walker as walker_mod, zmp
+
+REACH_M = walk_to_object.TARGET_REACHED_M
+
+
+def raw_mj_step_rate(physics, n: int = 20000) -> float:
+    """Return raw ``mujoco.mj_step`` calls per second on a copy of the model and state (same process)."""
+    import mujoco
+
+    model = physics.model.ptr
+    data = mujoco.MjData(model)
+    data.qpos[:] = physics.data.qpos
+    data.ctrl[:] = physics.data.ctrl
+    mujoco.mj_forward(model, data)
+    t0 = time.perf_counter()
+    mujoco.mj_step(model, data, n)
+    return n / (time.perf_counter() - t0)
+
+
+def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
+        max_sim_s: float | None = None) -> dict:
+    """Walk ``strides`` strides toward the (moving) target and return the measurements.
+
+    ``goal_fn(physics, walker) -> xy or None`` supplies the goal; by default the target's true position.
+    """
+    if not isinstance(strides, int) or strides <= 0:
+        raise ValueError(f"strides must be a positive integer, got {strides!r}")
+    config = config or walker_mod.WalkerConfig()
+    env = sim.load(seed=seed)
+    env.reset()
+    physics, task = env.physics, env.task
+    dt = env.control_timestep()
+    n_sub = int(round(dt / physics.model.opt.timestep))
+    walker = walker_mod.Walker(config, dt)
+    walker.reset(physics)
+    goal_fn = goal_fn or (lambda p, w: p.object_positions()[p.target_label()][:2])
+    max_sim_s = max_sim_s or strides * 2 * config.gait.step_period_s * 4 + 20.0
+
+    falls = reached = touches = ticks = inside = 0
+    stop_distances: list[float] = []
+    pitch_sum = roll_sum = walked = 0.0
+    prev_xy = physics.torso_position()[:2]
+    prev_vel = physics.center_of_mass_velocity()
+    touching = was_standing = False
+    standing_ticks = 0
+    t0 = time.perf_counter()
+    physics_steps = 0
+    while walker.steps_taken < 2 * strides and physics.data.time < max_sim_s:
+        walker.goal = goal_fn(physics, walker)
+        ts = env.step(walker(physics))
+        physics_steps += n_sub
+        ticks += 1
+        # Measurements: cart-table ZMP of eq. (3) against the support polygon, attitude, path, touches.
+        vel = physics.center_of_mass_velocity()
+        com = physics.center_of_mass()
+        p_zmp = zmp.cart_table_zmp(com, (vel - prev_vel) / dt)
+        prev_vel = vel
+        hull = physics.support_polygon()
+        inside += zmp.signed_margin(p_zmp, hull) >= 0.0 if len(hull) >= 3 else 0
+        pitch, roll = physics.torso_pitch_roll()
+        pitch_sum += abs(pitch)
+        roll_sum += abs(roll)
+        xy = physics.torso_position()[:2]
+        walked += float(np.hypot(*(xy - prev_xy)))
+        prev_xy = xy
+        now_touching = physics.touching(physics.target_label())
+        touches += now_touching and not touching
+        touching = now_touching
+        if ts.last():  # a fall: count it, start again from the start pose, keep walking
+            falls += 1
+            env.reset()
+            walker.reset(physics)
+            prev_xy, prev_vel = physics.torso_position()[:2], physics.center_of_mass_velocity()
+            continue
+        standing_ticks = standing_ticks + 1 if walker.standing else 0
+        if walker.standing and standing_ticks * dt >= 0.5 and walker.goal is not None:
+            dist = physics.distance_to_target()
+            if dist <= REACH_M + 0.3:  # stopped in front of the target: record it and move the target on
+                stop_distances.append(dist)
+                reached += dist <= REACH_M
+                task.move_target(physics, physics.torso_yaw(), tuple(physics.torso_position()[:2]))
+                standing_ticks = 0
+        was_standing = walker.standing
+    del was_standing
+    wall = time.perf_counter() - t0
+    return {
+        "strides": walker.steps_taken // 2,
+        "falls": falls,
+        "targets_reached": reached,
+        "stop_distance_max_m": max(stop_distances) if stop_distances else None,
+        "target_touches": touches,
+        "distance_walked_m": walked,
+        "zmp_inside_ratio": inside / max(ticks, 1),
+        "mean_abs_pitch_deg": math.degrees(pitch_sum / max(ticks, 1)),
+        "mean_abs_roll_deg": math.degrees(roll_sum / max(ticks, 1)),
+        "wall_s": wall,
+        "physics_steps_per_s": physics_steps / wall,
+        "raw_mj_steps_per_s": raw_mj_step_rate(physics),
+    }
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point; returns the exit code (2 for usage and input errors)."""
+    parser = argparse.ArgumentParser(prog="python -m biplab.sim.walk", description=__doc__.splitlines()[0])
+    parser.add_argument("--strides", type=_positive_int, default=20, help="strides to walk (two steps each)")
+    parser.add_argument("--seed", type=int, default=0, help="root seed of the arena and the target placements")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args(argv)
+    try:
+        result = run(args.strides, args.seed)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:>22}  {value:.4g}" if isinstance(value, float) else f"{key:>22}  {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
