@@ -1,0 +1,220 @@
+"""DuckDBSink: the experiment's records in one DuckDB file, one transaction per episode; and a read-only opener.
+
+The file is written with storage compatibility v1.5.0 so that the PyPI ``duckdb-cli`` 1.5.x can open it. While a
+DuckDBSink is open it holds DuckDB's exclusive file lock: no other process, not even a read-only one, can open the
+file until ``close``. A crash (even SIGKILL) leaves every committed episode and nothing of the one in flight.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import tempfile
+
+import duckdb
+import pyarrow as pa
+
+import biplab
+from biplab.record.batch import EpisodeBatch, Rows, RunInfo, check_final_status, lookup_table, utc_now
+from biplab.record.schema import EPISODE_TABLES, SCHEMA_VERSION, TABLES, ddl_statements
+from biplab.record.sinks import BaseSink, DuplicateRowsError, RecordError, RunExistsError
+
+STORAGE_CONFIG = {"storage_compatibility_version": "v1.5.0"}
+# Bytes 8..12 of every DuckDB database file.
+_MAGIC = b"DUCK"
+
+
+class NotADatabaseError(RecordError):
+    """The path holds a file that is not a DuckDB database."""
+
+
+class DatabaseLockedError(RecordError):
+    """Another process holds the database's lock."""
+
+
+class SchemaVersionError(RecordError):
+    """The database was written under another schema version, or is not a biplab database."""
+
+
+class UnwritablePathError(RecordError):
+    """The database cannot be created or written at that path."""
+
+
+def _check_file(path: pathlib.Path) -> None:
+    if path.is_dir():
+        raise NotADatabaseError(f"{path} is a directory, not a DuckDB database file")
+    if path.exists():
+        with open(path, "rb") as fh:
+            head = fh.read(12)
+        if head[8:12] != _MAGIC:
+            raise NotADatabaseError(f"{path} exists but is not a DuckDB database file; it was left unchanged")
+
+
+def _check_writable(path: pathlib.Path) -> None:
+    parent = path.parent
+    if not parent.exists():
+        raise UnwritablePathError(f"cannot create {path}: directory {parent} does not exist")
+    if not parent.is_dir():
+        raise UnwritablePathError(f"cannot create {path}: {parent} is not a directory")
+    try:  # a real probe: permissions, read-only mounts and full disks all show up here
+        with tempfile.NamedTemporaryFile(dir=parent, prefix=".biplab-probe-"):
+            pass
+    except OSError as exc:
+        raise UnwritablePathError(f"cannot write in directory {parent} (for {path}): {exc.strerror}") from exc
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UnwritablePathError(f"cannot write {path}: the file is read-only")
+
+
+def _connect(path: pathlib.Path, read_only: bool) -> duckdb.DuckDBPyConnection:
+    try:
+        if read_only:
+            con = duckdb.connect(str(path), read_only=True)
+        else:
+            con = duckdb.connect(str(path), config=dict(STORAGE_CONFIG))
+    except duckdb.IOException as exc:
+        text = str(exc)
+        if "lock" in text.lower():
+            raise DatabaseLockedError(f"{path} is locked by another process (close it first): {text}") from exc
+        if "not a valid DuckDB database" in text:
+            raise NotADatabaseError(f"{path} exists but is not a DuckDB database file: {text}") from exc
+        raise RecordError(f"cannot open {path}: {text}") from exc
+    con.execute("SET TimeZone = 'UTC'")
+    return con
+
+
+def _check_schema(con: duckdb.DuckDBPyConnection, path: pathlib.Path) -> None:
+    tables = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
+    if "meta" not in tables:
+        raise SchemaVersionError(f"{path} is a DuckDB database but not a biplab one (no meta table; "
+                                 f"tables: {sorted(tables)})")
+    rows = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchall()
+    row = rows[0] if rows else None
+    if row is None:
+        raise SchemaVersionError(f"{path}: meta has no schema_version")
+    if row[0] != str(SCHEMA_VERSION):
+        raise SchemaVersionError(f"{path} has schema version {row[0]}; this biplab reads and writes version "
+                                 f"{SCHEMA_VERSION}")
+    cols = con.execute(
+        "SELECT table_name, list(column_name ORDER BY column_index) FROM duckdb_columns() "
+        "WHERE schema_name = 'main' GROUP BY table_name").fetchall()
+    found = {t: tuple(c) for t, c in cols}
+    for name, table in TABLES.items():
+        if found.get(name) != table.names:
+            raise SchemaVersionError(f"{path}: table {name} has columns {found.get(name)}, expected {table.names} "
+                                     f"for schema version {SCHEMA_VERSION}")
+
+
+def connect_readonly(path: str | os.PathLike) -> duckdb.DuckDBPyConnection:
+    """A read-only connection to a biplab database after checking its schema version (for analysis)."""
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no database at {path}")
+    _check_file(path)
+    con = _connect(path, read_only=True)
+    try:
+        _check_schema(con, path)
+    except BaseException:
+        con.close()
+        raise
+    return con
+
+
+class DuckDBSink(BaseSink):
+    """Writes runs to a DuckDB file, creating the schema when the file is new or empty."""
+
+    def __init__(self, path: str | os.PathLike):
+        super().__init__()
+        self.path = pathlib.Path(path)
+        _check_file(self.path)
+        _check_writable(self.path)
+        self._con = _connect(self.path, read_only=False)
+        try:
+            self._ensure_schema()
+        except BaseException:
+            self._con.close()
+            raise
+
+    def _ensure_schema(self) -> None:
+        con = self._con
+        n = con.execute("SELECT count(*) FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()[0][0]
+        if n == 0:
+            con.begin()
+            for stmt in ddl_statements():
+                con.execute(stmt)
+            meta = [("schema_version", str(SCHEMA_VERSION)), ("created_at", utc_now().isoformat()),
+                    ("biplab_version", biplab.__version__)]
+            con.executemany("INSERT INTO meta VALUES (?, ?)", meta)
+            con.commit()
+        _check_schema(con, self.path)
+
+    @property
+    def connection(self) -> duckdb.DuckDBPyConnection:
+        """The open read-write connection (for queries in the writing process)."""
+        if self._con is None:
+            raise RecordError(f"{self.path}: the sink is closed")
+        return self._con
+
+    def start_run(self, run: RunInfo) -> None:
+        """Insert the run as running; a run id already in the file raises RunExistsError."""
+        con = self.connection
+        if con.execute("SELECT 1 FROM runs WHERE run_id = ?", [run.run_id]).fetchall():
+            raise RunExistsError(f"run {run.run_id!r} already exists in {self.path}")
+        con.execute(
+            "INSERT INTO runs VALUES (?, 'running', ?, ?, ?, ?, NULL, ?, ?)",
+            [run.run_id, run.seed, run.algorithm, run.config_json(), run.started_at, run.started_at,
+             run.biplab_version])
+        self._status[run.run_id] = "running"
+
+    def _insert(self, tables: list[tuple[str, pa.Table]], run_id: str) -> None:
+        con = self.connection
+        name = "runs"
+        con.begin()
+        try:
+            for name, table in tables:
+                if table.num_rows == 0:
+                    continue
+                cols = ", ".join(TABLES[name].names)
+                con.register("_biplab_rows", table)
+                try:
+                    con.execute(f"INSERT INTO {name} ({cols}) SELECT {cols} FROM _biplab_rows")
+                finally:
+                    con.unregister("_biplab_rows")
+            con.execute("UPDATE runs SET heartbeat_at = ? WHERE run_id = ?", [utc_now(), run_id])
+            con.commit()
+        except duckdb.ConstraintException as exc:
+            con.rollback()
+            raise DuplicateRowsError(f"{name}: refused by {self.path} (nothing of this batch was written): "
+                                     f"{exc}") from exc
+        except BaseException:
+            con.rollback()
+            raise
+
+    def write_episode(self, batch: EpisodeBatch) -> None:
+        """Validate, then insert the episode's tables in one transaction (episodes row last)."""
+        self._require_running(batch.run_id)
+        tables = batch.tables()
+        self._insert([(n, tables[n]) for n in EPISODE_TABLES if n in tables], batch.run_id)
+
+    def write_lookup(self, run_id: str, rows: Rows) -> None:
+        """Validate, then insert lookup rows in one transaction."""
+        self._require_running(run_id)
+        self._insert([("lookup", lookup_table(run_id, rows))], run_id)
+
+    def finish_run(self, run_id: str, status: str) -> None:
+        """Mark a running run complete, interrupted or failed, with its finish time."""
+        check_final_status(status)
+        self._require_running(run_id)
+        now = utc_now()
+        self.connection.execute(
+            "UPDATE runs SET status = ?, finished_at = ?, heartbeat_at = ? WHERE run_id = ? AND status = 'running'",
+            [status, now, now, run_id])
+        self._status[run_id] = status
+
+    def close(self) -> None:
+        """Checkpoint and release the file (and its lock); idempotent."""
+        if self._con is not None:
+            try:
+                self._con.execute("CHECKPOINT")
+            finally:
+                self._con.close()
+                self._con = None
