@@ -167,27 +167,27 @@ class DuckDBSink(BaseSink):
 
     def _insert(self, tables: list[tuple[str, pa.Table]], run_id: str) -> None:
         con = self.connection
+        views = [(f"_biplab_{name}", name, t) for name, t in tables if t.num_rows]
+        for view, _, table in views:
+            con.register(view, table)
         name = "runs"
-        con.begin()
         try:
-            for name, table in tables:
-                if table.num_rows == 0:
-                    continue
-                cols = ", ".join(TABLES[name].names)
-                con.register("_biplab_rows", table)
-                try:
-                    con.execute(f"INSERT INTO {name} ({cols}) SELECT {cols} FROM _biplab_rows")
-                finally:
-                    con.unregister("_biplab_rows")
-            con.execute("UPDATE runs SET heartbeat_at = ? WHERE run_id = ?", [utc_now(), run_id])
-            con.commit()
-        except duckdb.ConstraintException as exc:
-            con.rollback()
-            raise DuplicateRowsError(f"{name}: refused by {self.path} (nothing of this batch was written): "
-                                     f"{exc}") from exc
-        except BaseException:
-            con.rollback()
-            raise
+            con.begin()
+            try:
+                for view, name, _ in views:
+                    cols = ", ".join(TABLES[name].names)
+                    con.execute(f"INSERT INTO {name} ({cols}) SELECT {cols} FROM {view}")
+                con.execute("UPDATE runs SET heartbeat_at = ? WHERE run_id = ?", [utc_now(), run_id])
+                con.commit()
+            except BaseException as exc:
+                con.rollback()
+                if isinstance(exc, duckdb.ConstraintException):
+                    raise DuplicateRowsError(f"{name}: refused by {self.path} (nothing of this batch was "
+                                             f"written): {exc}") from exc
+                raise
+        finally:
+            for view, _, _ in views:
+                con.unregister(view)
 
     def write_episode(self, batch: EpisodeBatch) -> None:
         """Validate, then insert the episode's tables in one transaction (episodes row last)."""

@@ -143,8 +143,14 @@ class MemorySink(BaseSink):
         return pa.concat_tables(chunks)
 
     def frame(self, name: str):
-        """Everything kept for one table, as a pandas DataFrame."""
-        return self.arrow(name).to_pandas()
+        """Everything kept for one table, as a pandas DataFrame (nullable integer/boolean columns use pandas'
+        nullable dtypes, with NA for missing, as DuckDB's ``.df()`` does)."""
+        df = self.arrow(name).to_pandas()
+        nullable = {"BOOLEAN": "boolean", "INTEGER": "Int32", "BIGINT": "Int64"}
+        for col in TABLES[name].columns:
+            if col.nullable and col.sql_type in nullable:
+                df[col.name] = df[col.name].astype(nullable[col.sql_type])
+        return df
 
 
 def _episode_keys(episodes: pa.Table) -> list[tuple]:
