@@ -63,7 +63,7 @@ class GaitConfig:
         omega = math.pi / self.step_period_s  # the sway is a half sine per step
         z_c = self.hip_height_m + self.torso_com_height_m * self.torso_mass_ratio
         lever = self.torso_com_height_m * self.torso_mass_ratio  # CoM shift per radian of pelvis roll
-        com_amplitude = (self.zmp_lateral_target_m - body.HIP_OFFSET_Y * 0.0) / (1.0 + omega**2 * z_c / GRAVITY)
+        com_amplitude = self.zmp_lateral_target_m / (1.0 + omega**2 * z_c / GRAVITY)
         return float(np.arcsin(min(com_amplitude / lever, 0.5)))
 
 
@@ -116,30 +116,16 @@ class PatternGenerator:
         return max(4, int(round(self.config.step_period_s / self.dt)))
 
     def landing_for(self, swing_leg: str, step_length: float, heading: float) -> Foot:
-        """Return the foothold of a step of ``step_length`` along ``heading`` with the other foot in stance."""
+        """Return the foothold of a step of ``step_length`` along ``heading`` with the other foot in stance.
+
+        The new foot lands two hip offsets to the side of the stance foot and ``step_length`` ahead of it along
+        the new heading, so that the pelvis midpoint advances by ``step_length`` per step.
+        """
         stance = self.feet["right" if swing_leg == "left" else "left"]
         side = 1.0 if swing_leg == "left" else -1.0
-        # The new foot goes 2 * hip offset to the side of the stance foot and step_length ahead of it,
-        # so that the pelvis midpoint advances by step_length per step.
         c, s = math.cos(heading), math.sin(heading)
-        fwd = self._along(stance, heading) + step_length
         lat = 2.0 * body.HIP_OFFSET_Y * side
-        mid_x = stance.x - self._lat_vec(heading)[0] * (-side * body.HIP_OFFSET_Y)
-        del mid_x
-        base_x = stance.x + (-s) * lat
-        base_y = stance.y + c * lat
-        # Project: keep the new foot's along-heading coordinate at the stance foot's plus step_length.
-        along_now = base_x * c + base_y * s
-        shift = fwd - along_now
-        return Foot(base_x + c * shift, base_y + s * shift, heading)
-
-    @staticmethod
-    def _along(foot: Foot, heading: float) -> float:
-        return foot.x * math.cos(heading) + foot.y * math.sin(heading)
-
-    @staticmethod
-    def _lat_vec(heading: float) -> tuple[float, float]:
-        return (-math.sin(heading), math.cos(heading))
+        return Foot(stance.x + c * step_length - s * lat, stance.y + s * step_length + c * lat, heading)
 
     def plan_step(self, swing_leg: str, landing: Foot, stand_still: bool = False) -> StepPlan:
         """Plan one step that moves ``swing_leg`` to ``landing``; ``stand_still`` plans a step in place, no sway."""

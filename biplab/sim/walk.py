@@ -63,9 +63,12 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     standing_ticks = 0
     t0 = time.perf_counter()
     physics_steps = 0
+    loop_s = 0.0  # wall time inside the walker and env.step only: the measurements below are not counted
     while walker.steps_taken < 2 * strides and physics.data.time < max_sim_s:
         walker.goal = goal_fn(physics, walker)
+        t_tick = time.perf_counter()
         ts = env.step(walker(physics))
+        loop_s += time.perf_counter() - t_tick
         physics_steps += n_sub
         ticks += 1
         # Measurements: cart-table ZMP of eq. (3) against the support polygon, attitude, path, touches.
@@ -112,7 +115,7 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
         "mean_abs_pitch_deg": math.degrees(pitch_sum / max(ticks, 1)),
         "mean_abs_roll_deg": math.degrees(roll_sum / max(ticks, 1)),
         "wall_s": wall,
-        "physics_steps_per_s": physics_steps / wall,
+        "physics_steps_per_s": physics_steps / loop_s,
         "raw_mj_steps_per_s": raw_mj_step_rate(physics),
     }
 
