@@ -98,12 +98,16 @@ def _smooth(tau: np.ndarray) -> np.ndarray:
 class PatternGenerator:
     """Plans steps from footholds; owns the feet's and the pelvis's planned state between steps."""
 
-    def __init__(self, config: GaitConfig, control_dt: float, left: Foot, right: Foot) -> None:
+    def __init__(self, config: GaitConfig, control_dt: float, left: Foot, right: Foot,
+                 knee_range: str = "table2") -> None:
         if control_dt <= 0:
             raise ValueError(f"control_dt must be positive, got {control_dt!r}")
         self.config = config
         self.dt = control_dt
         self.feet = {"left": left, "right": right}
+        ranges = body.joint_ranges(knee_range)
+        self._lower = np.array([ranges[n][0] for n in body.JOINTS])
+        self._upper = np.array([ranges[n][1] for n in body.JOINTS])
 
     @property
     def heading(self) -> float:
@@ -176,9 +180,10 @@ class PatternGenerator:
             rel = np.einsum("nji,nj->ni", rot, ankle_world[leg] - hip_world)
             leg_yaw = foot_yaw[leg] - pelvis_yaw
             geo = kinematics.leg_ik(rel, leg_yaw, -pitch)
-            # The sole stays level: undo the pelvis roll the leg's own roll does not cancel (no ankle roll exists,
-            # so whatever remains tilts the foot; the joint limits decide).
             joints[:, leg_index * 5:(leg_index + 1) * 5] = kinematics.to_paper(leg, geo)
+        # Joint limits win: e.g. the swing hip cannot adduct (Table 2 hip roll is 0..40), so the swing leg rolls
+        # with the pelvis and its foot swings a little outward.
+        joints = np.clip(joints, self._lower, self._upper)
 
         stage = np.full(n, 3)
         stage[t <= lift / 2] = 1

@@ -17,7 +17,7 @@ import numpy as np
 from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.suite import base
-from dm_control.utils import containers, rewards
+from dm_control.utils import containers
 from dm_env import specs
 
 from biplab.sim import body, zmp
@@ -63,6 +63,14 @@ class Physics(mujoco.Physics):
                 "objects": [m.name2id(label, "body") for label in OBJECT_LABELS],
                 "object_geoms": {m.name2id(label, "geom"): label for label in OBJECT_LABELS},
                 "mocap": [int(m.body_mocapid[m.name2id(label, "body")]) for label in OBJECT_LABELS],
+                "robot_geom_mask": np.isin(np.arange(m.ngeom), sorted(robot_geoms)),
+                "non_foot_mask": np.isin(np.arange(m.ngeom), sorted(robot_geoms))
+                & ~np.isin(np.arange(m.ngeom), [m.name2id(n, "geom") for n in FOOT_GEOMS]),
+                "gyro": _sensor_slice(m, "torso_gyro"),
+                "accel": _sensor_slice(m, "torso_accel"),
+                "touch": np.array([m.sensor_adr[m.name2id(f"{leg}_touch_{corner}", "sensor")]
+                                   for leg in body.LEGS
+                                   for corner in ("toe_out", "toe_in", "heel_out", "heel_in")]),
             }
             self._biplab_idx = cache
         return cache
@@ -117,17 +125,15 @@ class Physics(mujoco.Physics):
 
     def gyro(self) -> np.ndarray:
         """Return the torso IMU's angular velocity in its own frame (rad/s)."""
-        return self.named.data.sensordata["torso_gyro"].copy()
+        return self.data.sensordata[self._indices()["gyro"]].copy()
 
     def accelerometer(self) -> np.ndarray:
         """Return the torso IMU's specific force in its own frame (m/s^2)."""
-        return self.named.data.sensordata["torso_accel"].copy()
+        return self.data.sensordata[self._indices()["accel"]].copy()
 
     def foot_touch(self) -> np.ndarray:
         """Return the eight sole load-cell readings (N): left then right, toe_out, toe_in, heel_out, heel_in."""
-        names = [f"{leg}_touch_{corner}" for leg in body.LEGS for corner in ("toe_out", "toe_in", "heel_out",
-                                                                             "heel_in")]
-        return np.array([self.named.data.sensordata[n][0] for n in names])
+        return self.data.sensordata[self._indices()["touch"]].copy()
 
     # --- whole body -----------------------------------------------------------------------------------------
     def center_of_mass(self) -> np.ndarray:
@@ -190,25 +196,26 @@ class Physics(mujoco.Physics):
     def non_foot_floor_contact(self) -> bool:
         """Return True when any robot geom other than a foot touches the floor."""
         idx = self._indices()
-        for i in range(self.data.ncon):
-            con = self.data.contact[i]
-            if idx["floor"] in (con.geom1, con.geom2):
-                other = con.geom2 if con.geom1 == idx["floor"] else con.geom1
-                if other in idx["robot_geoms"] and other not in idx["feet"]:
-                    return True
-        return False
+        ncon = self.data.ncon
+        if ncon == 0:
+            return False
+        g1, g2 = self.data.contact.geom1[:ncon], self.data.contact.geom2[:ncon]
+        floor = idx["floor"]
+        other = np.where(g1 == floor, g2, np.where(g2 == floor, g1, -1))
+        other = other[other >= 0]
+        return bool(idx["non_foot_mask"][other].any())
 
     def touching(self, label: str) -> bool:
         """Return True when any robot geom touches the object ``label``."""
         idx = self._indices()
+        ncon = self.data.ncon
+        if ncon == 0:
+            return False
         gid = self.model.name2id(label, "geom")
-        for i in range(self.data.ncon):
-            con = self.data.contact[i]
-            if gid in (con.geom1, con.geom2):
-                other = con.geom2 if con.geom1 == gid else con.geom1
-                if other in idx["robot_geoms"]:
-                    return True
-        return False
+        g1, g2 = self.data.contact.geom1[:ncon], self.data.contact.geom2[:ncon]
+        other = np.where(g1 == gid, g2, np.where(g2 == gid, g1, -1))
+        other = other[other >= 0]
+        return bool(idx["robot_geom_mask"][other].any())
 
     def fell(self) -> bool:
         """Return True on a fall: a non-foot geom on the floor, or the torso below ``FALL_HEIGHT``."""
@@ -237,10 +244,20 @@ class Physics(mujoco.Physics):
             raise ValueError(f"target must be one of {OBJECT_LABELS}, got {label!r}")
         self.data.userdata[0] = OBJECT_LABELS.index(label)
 
+    def target_position(self) -> np.ndarray:
+        """Return the target object's centre in world coordinates (m)."""
+        return self.data.mocap_pos[self._indices()["mocap"][int(self.data.userdata[0])]].copy()
+
     def distance_to_target(self) -> float:
         """Return the floor distance from the torso's projection to the target's centre (m)."""
-        target = self.object_positions()[self.target_label()]
-        return float(np.hypot(*(target[:2] - self.torso_position()[:2])))
+        delta = self.target_position()[:2] - self.data.xpos[self._indices()["torso"], :2]
+        return math.hypot(delta[0], delta[1])
+
+
+def _sensor_slice(model, name: str) -> slice:
+    sid = model.name2id(name, "sensor")
+    adr = int(model.sensor_adr[sid])
+    return slice(adr, adr + int(model.sensor_dim[sid]))
 
 
 def _object_half_height(physics: Physics, label: str) -> float:
@@ -362,7 +379,7 @@ class WalkToObject(base.Task):
         obs["gyro"] = physics.gyro()
         obs["accelerometer"] = physics.accelerometer()
         obs["foot_touch"] = physics.foot_touch()
-        target = physics.object_positions()[physics.target_label()] - physics.torso_position()
+        target = physics.target_position() - physics.torso_position()
         yaw = physics.torso_yaw()
         c, s = math.cos(yaw), math.sin(yaw)
         obs["target_egocentric"] = np.array([c * target[0] + s * target[1], -s * target[0] + c * target[1]])
@@ -370,9 +387,9 @@ class WalkToObject(base.Task):
 
     def get_reward(self, physics: Physics) -> float:
         """Return 1 within ``TARGET_REACHED_M`` of the target, decaying with distance, times an upright term."""
-        near = rewards.tolerance(physics.distance_to_target(), bounds=(0.0, TARGET_REACHED_M), margin=3.0,
-                                 sigmoid="linear", value_at_margin=0.0)
-        upright = (1.0 + physics.torso_rotation()[2, 2]) / 2.0
+        # rewards.tolerance(d, bounds=(0, 0.5), margin=3, sigmoid="linear"), written out: it runs every tick.
+        near = max(0.0, 1.0 - max(0.0, physics.distance_to_target() - TARGET_REACHED_M) / 3.0)
+        upright = (1.0 + physics.data.xmat[physics._indices()["torso"], 8]) / 2.0  # torso z axis . world z
         return float(near * upright)
 
     def get_termination(self, physics: Physics):
