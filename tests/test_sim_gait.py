@@ -46,32 +46,51 @@ def test_ik_keeps_the_sole_parallel_to_the_pelvis(leg):
     assert sole[2, 2] == pytest.approx(1.0, abs=1e-9)  # the foot's z axis stays vertical
 
 
-def test_landing_foothold_geometry():
-    left, right = gait.home_feet()
-    pg = gait.PatternGenerator(gait.GaitConfig(), 0.01, left, right)
-    # Right foot steps 0.15 m along heading 0 from the left stance foot: x = 0.15, y = 0.065 - 0.13 = -0.065.
-    land = pg.landing_for("right", 0.15, 0.0)
-    assert (land.x, land.y, land.yaw) == pytest.approx((0.15, -0.065, 0.0))
+def test_foothold_geometry():
+    pg = gait.PatternGenerator(gait.GaitConfig(), 0.01)
+    stance = gait.Foot(0.0, 0.085, 0.0)
+    # Right foot steps 0.15 m along heading 0 from the left stance foot: y = 0.085 - 2 * 0.085 = -0.085.
+    land = pg.foothold(stance, "right", 0.0, 0.15)
+    assert (land.x, land.y, land.yaw) == pytest.approx((0.15, -0.085, 0.0))
     # Heading 90 deg: forward is +y, the right side is +x.
-    land = pg.landing_for("right", 0.15, math.pi / 2)
-    assert (land.x, land.y) == pytest.approx((0.13, 0.065 + 0.15))
+    land = pg.foothold(stance, "right", math.pi / 2, 0.15)
+    assert (land.x, land.y) == pytest.approx((0.17, 0.085 + 0.15))
 
 
-def test_step_plan_runs_the_five_stages_in_order_within_the_ranges():
-    left, right = gait.home_feet()
+def _walk_plan(variant="12dof"):
     cfg = gait.GaitConfig()
-    pg = gait.PatternGenerator(cfg, 0.01, left, right)
-    plan = pg.plan_step("right", pg.landing_for("right", cfg.step_length_m, 0.0))
-    assert len(plan.stage) == round(cfg.step_period_s / 0.01)
+    pg = gait.PatternGenerator(cfg, 0.01, variant)
+    feet = {"left": gait.Foot(0.0, 0.085, 0.0), "right": gait.Foot(0.0, -0.085, 0.0)}
+    steps, f = [], dict(feet)
+    for leg in ("right", "left", "right"):
+        land = pg.foothold(f[gait._other(leg)], leg, 0.0, cfg.step_length_m)
+        steps.append((leg, land))
+        f[leg] = land
+    return cfg, pg, feet, pg.plan(feet, steps, np.array([0.034, 0.0]))
+
+
+@pytest.mark.parametrize("variant", body.VARIANTS)
+def test_step_plan_runs_the_five_stages_in_order_within_the_ranges(variant):
+    cfg, pg, feet, plan = _walk_plan(variant)
+    assert plan.n == round(cfg.step_period_s / 0.01) and plan.joints_deg.shape == (plan.n, len(pg.joints))
     changes = plan.stage[np.r_[True, np.diff(plan.stage) != 0]]
     assert changes.tolist() == [1, 2, 3, 4, 5]
-    ranges = body.joint_ranges()
-    lo = np.array([ranges[n][0] for n in body.JOINTS])
-    hi = np.array([ranges[n][1] for n in body.JOINTS])
-    assert np.all(plan.joints_deg >= lo - 1e-6) and np.all(plan.joints_deg <= hi + 1e-6)
-    # The planned ZMP sits on the stance (left) foot during single support.
+    ranges = body.joint_ranges(variant=variant)
+    lo = np.array([ranges[n][0] for n in pg.joints])
+    hi = np.array([ranges[n][1] for n in pg.joints])
+    assert np.all(plan.joints_deg >= lo - 1e-9) and np.all(plan.joints_deg <= hi + 1e-9)
+
+
+def test_planned_zmp_is_on_the_stance_sole_and_the_com_obeys_the_cart_table_model():
+    cfg, pg, feet, plan = _walk_plan()
     ss = plan.stage == 3
-    np.testing.assert_allclose(plan.zmp_ref[ss], np.tile([left.x, left.y], (ss.sum(), 1)))
+    np.testing.assert_allclose(plan.zmp_ref[ss], np.tile(feet["left"].sole(), (ss.sum(), 1)))
+    # Eq. (3) on the plan: c - c''/omega^2 = p, with c'' by central differences (exact for the discrete
+    # solution up to O(dt^2)); tolerance 5 mm.
+    c, dt = plan.com, pg.dt
+    acc = (c[2:] - 2 * c[1:-1] + c[:-2]) / dt**2
+    zmp = c[1:-1] - acc / cfg.omega**2
+    assert np.max(np.abs(zmp - plan.zmp_ref[1:-1])) < 0.005
 
 
 def test_gait_config_validation_names_the_field():

@@ -133,3 +133,21 @@ class WalkToObjectConformance(test_utils.EnvironmentTestMixin, absltest.TestCase
 
     def make_object_under_test(self):
         return sim.load(seed=0)
+
+
+def test_twelve_dof_variant_adds_only_ankle_rolls():
+    env = sim.load(seed=0, variant="12dof")
+    env.reset()
+    names = env.physics.joint_names()
+    assert names == body.joint_names("12dof") and len(names) == 12
+    assert set(names) - set(body.JOINTS) == {"left_ankle_roll", "right_ankle_roll"}
+    assert env.action_spec().shape == (12,)
+    with pytest.raises(ValueError, match="variant"):
+        sim.load(variant="8dof")
+
+
+class WalkToObject12Conformance(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    """dm_env's own conformance test on the 12-DOF variant."""
+
+    def make_object_under_test(self):
+        return sim.load(seed=0, variant="12dof")

@@ -17,7 +17,29 @@ from types import MappingProxyType
 
 LEGS = ("left", "right")
 DOFS = ("hip_yaw", "hip_roll", "hip_pitch", "knee_pitch", "ankle_pitch")  # order along each leg, torso to foot
-JOINTS = tuple(f"{leg}_{dof}" for leg in LEGS for dof in DOFS)  # the 10 actuated hinges, MJCF order
+JOINTS = tuple(f"{leg}_{dof}" for leg in LEGS for dof in DOFS)  # the paper's 10 actuated hinges, MJCF order
+
+# Body variants. "10dof" is the paper's body and the default. "12dof" adds an ankle roll per leg (about the sole's
+# long axis): without it the 10-DOF body cannot carry its centre of mass over the stance foot (see README).
+VARIANTS = ("10dof", "12dof")
+ANKLE_ROLL_RANGE = (-30.0, 30.0)  # deg, our choice for the 12-DOF variant (Table 2 has no ankle roll)
+
+
+def dofs(variant: str = "10dof") -> tuple[str, ...]:
+    """Return one leg's DOF names, torso to foot, for a body variant."""
+    check_variant(variant)
+    return DOFS + (("ankle_roll",) if variant == "12dof" else ())
+
+
+def joint_names(variant: str = "10dof") -> tuple[str, ...]:
+    """Return the actuated joints of a body variant in MJCF order (left leg, then right)."""
+    return tuple(f"{leg}_{dof}" for leg in LEGS for dof in dofs(variant))
+
+
+def check_variant(variant: str) -> None:
+    """Raise ValueError naming ``variant`` when it is not a known body variant."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
 RL_JOINTS = ("hip", "knee", "ankle")  # the paper's learning joints, one agent per leg each
 RL_DOF = MappingProxyType({"hip": "hip_pitch", "knee": "knee_pitch", "ankle": "ankle_pitch"})
 
@@ -42,16 +64,16 @@ KNEE_RANGES = MappingProxyType({"table2": (0.0, 100.0), "text": (-45.0, 45.0)})
 # Joints whose right-leg reading is the negated left-leg reading of the mirror pose (all of them, by convention).
 
 
-def joint_ranges(knee_range: str = "table2") -> dict[str, tuple[float, float]]:
+def joint_ranges(knee_range: str = "table2", variant: str = "10dof") -> dict[str, tuple[float, float]]:
     """Return the range (deg, paper convention) of every joint, mirrored for the right leg."""
     if knee_range not in KNEE_RANGES:
         raise ValueError(f"knee_range must be one of {sorted(KNEE_RANGES)}, got {knee_range!r}")
-    left = dict(_LEFT_RANGES, knee_pitch=KNEE_RANGES[knee_range])
+    left = dict(_LEFT_RANGES, knee_pitch=KNEE_RANGES[knee_range], ankle_roll=ANKLE_ROLL_RANGE)
     ranges = {}
     for dof, (lo, hi) in left.items():
         ranges[f"left_{dof}"] = (lo, hi)
         ranges[f"right_{dof}"] = (-hi, -lo)
-    return {name: ranges[name] for name in JOINTS}
+    return {name: ranges[name] for name in joint_names(variant)}
 
 
 def mirror(left_values: dict[str, float]) -> dict[str, float]:
@@ -65,11 +87,12 @@ START_POSE_LEFT = MappingProxyType({"hip_yaw": 0.0, "hip_roll": 0.0, "hip_pitch"
 GOALS_LEFT = MappingProxyType({"hip": 15.0, "knee": 20.0, "ankle": 20.0})
 
 
-def start_pose() -> dict[str, float]:
-    """Return the paper's start pose for all 10 joints (deg, paper convention)."""
-    pose = {f"left_{dof}": v for dof, v in START_POSE_LEFT.items()}
-    pose.update({f"right_{dof}": v for dof, v in mirror(dict(START_POSE_LEFT)).items()})
-    return {name: pose[name] for name in JOINTS}
+def start_pose(variant: str = "10dof") -> dict[str, float]:
+    """Return the paper's start pose for every joint of a variant (deg, paper convention; ankle roll 0)."""
+    left = dict(START_POSE_LEFT, ankle_roll=0.0)
+    pose = {f"left_{dof}": v for dof, v in left.items()}
+    pose.update({f"right_{dof}": v for dof, v in mirror(left).items()})
+    return {name: pose[name] for name in joint_names(variant)}
 
 
 def goals() -> dict[tuple[str, str], float]:

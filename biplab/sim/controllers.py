@@ -14,6 +14,9 @@ Laws (SI units, angles in radians inside this module):
 from __future__ import annotations
 
 import dataclasses
+import math
+
+import numpy as np
 
 GRAVITY = 9.81  # m/s^2
 
@@ -53,8 +56,6 @@ def landing_orientation_step(state: float, torque: float, c_l: float, k_l: float
     """
     if c_l <= 0:
         return torque / k_l
-    import math
-
     decay = math.exp(-k_l * dt / c_l)
     steady = torque / k_l
     return steady + (state - steady) * decay
@@ -67,29 +68,36 @@ def landing_timing_hold(planned_landed: bool, foot_in_contact: bool, held_s: flo
 
 @dataclasses.dataclass(frozen=True)
 class ControllerConfig:
-    """Switches and gains of the online controllers (units in the field comments)."""
+    """Switches and gains of the online controllers (units in the comments; signs checked in simulation)."""
 
     damping: bool = True
-    zmp_compensator: bool = True
-    pelvis_swing: bool = True
-    landing_orientation: bool = True
+    zmp_compensator: bool = False
+    pelvis_swing: bool = False
+    landing_orientation: bool = False
     landing_timing: bool = True
-    damping_gain_pitch_s: float = 0.04  # k_d of eq. (2) on the stance ankle, s
-    damping_gain_roll_s: float = 0.03  # k_d of eq. (2) on the stance hip roll, s
-    zmp_gain: float = 0.3  # pelvis shift per metre of ZMP error
-    zmp_limit_m: float = 0.02  # largest pelvis shift, m
-    swing_gain: float = 0.3  # exponent of the amplitude correction per step
-    landing_damping_nms: float = 30.0  # C_L, N m s/rad
-    landing_stiffness_nm: float = 600.0  # K_L, N m/rad
-    landing_max_hold_s: float = 0.15  # longest pause waiting for touchdown, s
+    damping_roll_s: float = -0.05  # k_d of eq. (2): lateral ankle (10-DOF: stance hip) roll per tilt-rate error, s
+    damping_pitch_s: float = 0.0  # k_d of eq. (2): stance ankle pitch per forward pitch rate, s
+    zmp_gain: float = 1.0  # pelvis shift rate per metre of DCM error (eq. 3's ZMP through xi = c + c'/omega), 1/s
+    zmp_leak_per_s: float = 2.0  # decay of the accumulated pelvis shift, 1/s
+    zmp_limit_m: float = 0.03  # largest pelvis shift, m
+    swing_gain: float = 0.3  # exponent of the per-step amplitude correction
+    swing_limits: tuple[float, float] = (0.7, 1.3)  # bounds of the lateral amplitude scale
+    landing_damping_nms: float = 10.0  # C_L of eq. (4), N m s/rad
+    landing_stiffness_nm: float = 300.0  # K_L of eq. (4), N m/rad
+    landing_window_s: float = 0.2  # eq. (4) acts this long after touch-down, s
+    landing_max_hold_s: float = 0.1  # longest pause waiting for touch-down, s
+    touch_threshold_n: float = 15.0  # sole load that counts as contact, N
 
     def __post_init__(self) -> None:
-        for name in ("damping_gain_pitch_s", "damping_gain_roll_s", "zmp_gain", "zmp_limit_m", "swing_gain",
-                     "landing_damping_nms", "landing_max_hold_s"):
+        for name in ("zmp_gain", "zmp_leak_per_s", "zmp_limit_m", "swing_gain", "landing_damping_nms",
+                     "landing_window_s", "landing_max_hold_s", "touch_threshold_n"):
             if getattr(self, name) < 0:
                 raise ValueError(f"controllers.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.landing_stiffness_nm <= 0:
             raise ValueError(f"controllers.landing_stiffness_nm must be positive, got {self.landing_stiffness_nm!r}")
+        lo, hi = self.swing_limits
+        if not 0 < lo <= 1 <= hi:
+            raise ValueError(f"controllers.swing_limits must satisfy 0 < low <= 1 <= high, got {self.swing_limits!r}")
 
     @classmethod
     def only(cls, *enabled: str, **gains) -> "ControllerConfig":
@@ -102,3 +110,114 @@ class ControllerConfig:
     def enabled(self) -> tuple[str, ...]:
         """Return the names of the controllers that are on."""
         return tuple(name for name in CONTROLLER_NAMES if getattr(self, name))
+
+
+class OnlineControllers:
+    """Applies the enabled laws to a step plan, tick by tick, from the robot's sensors.
+
+    Reads raw MuJoCo arrays through precomputed indices (torso orientation, gyro, sole load cells, CoM, actuator
+    torques) so that a tick costs a few tens of microseconds.
+    """
+
+    def __init__(self, config: ControllerConfig, physics, omega: float, control_dt: float) -> None:
+        self.config = config
+        self.omega = omega
+        self.dt = control_dt
+        m = physics.model
+        names = physics.joint_names()
+        index = {name: i for i, name in enumerate(names)}
+        has_roll = "left_ankle_roll" in index
+        self._pitch = {leg: index[f"{leg}_ankle_pitch"] for leg in ("left", "right")}
+        self._roll = {leg: index[f"{leg}_ankle_roll" if has_roll else f"{leg}_hip_roll"] for leg in ("left", "right")}
+        self._sign = {"left": 1.0, "right": -1.0}  # paper sign of pitch joints
+        self._torso = m.name2id("torso", "body")
+        self._gyro = int(m.sensor_adr[m.name2id("torso_gyro", "sensor")])
+        self._touch = {leg: [int(m.sensor_adr[m.name2id(f"{leg}_touch_{c}", "sensor")])
+                             for c in ("toe_out", "toe_in", "heel_out", "heel_in")] for leg in ("left", "right")}
+        self._actuator = {name: m.name2id(name, "actuator") for name in names}
+        self.swing_scale = 1.0
+        self._shift = [0.0, 0.0]
+        self._prev_com = None
+        self.plan = None
+        self.holds = 0  # ticks the landing timing controller paused the schedule
+
+    def sole_load(self, data, leg: str) -> float:
+        """Return the summed load-cell force under one foot (N)."""
+        sd, adr = data.sensordata, self._touch[leg]
+        return sd[adr[0]] + sd[adr[1]] + sd[adr[2]] + sd[adr[3]]
+
+    def start(self, plan) -> None:
+        """Begin a new step plan."""
+        self.plan = plan
+        self.tick_index = 0
+        self._held = 0
+        self._touched = plan.swing_leg is None
+        self._since_touch = -1
+        self._landing = [0.0, 0.0]
+        self._lateral_peak = 0.0
+
+    @property
+    def done(self) -> bool:
+        """True when the plan has been played to its end."""
+        return self.tick_index >= self.plan.n
+
+    def step(self, physics) -> np.ndarray:
+        """Return the joint references (deg) for this tick and advance the schedule."""
+        cfg, plan, data = self.config, self.plan, physics.data
+        k = self.tick_index
+        swing, stance = plan.swing_leg, plan.stance_leg
+        com = data.subtree_com[self._torso]
+        if self._prev_com is None:
+            self._prev_com = (com[0], com[1])
+        vx, vy = (com[0] - self._prev_com[0]) / self.dt, (com[1] - self._prev_com[1]) / self.dt
+        self._prev_com = (com[0], com[1])
+        yaw = plan.pelvis[k, 2]
+        c, s = math.cos(yaw), math.sin(yaw)
+
+        ref = plan.joints_deg[k].copy()
+        if cfg.pelvis_swing and swing is not None:  # scale this step's lateral swing; measure the CoM's
+            ref += plan.jac_lateral[k] * (self.swing_scale - 1.0) * plan.pelvis_lateral[k]
+            measured = -(com[0] - plan.midline[k, 0]) * s + (com[1] - plan.midline[k, 1]) * c
+            self._lateral_peak = max(self._lateral_peak, abs(measured))
+        if cfg.zmp_compensator:  # eq. (3) through the DCM xi = c + c'/omega: shift the pelvis against its error
+            ex = com[0] + vx / self.omega - plan.dcm[k, 0]
+            ey = com[1] + vy / self.omega - plan.dcm[k, 1]
+            keep = 1.0 - cfg.zmp_leak_per_s * self.dt
+            fwd, lat = ex * c + ey * s, -ex * s + ey * c
+            lim = cfg.zmp_limit_m
+            self._shift[0] = max(-lim, min(lim, keep * self._shift[0] + cfg.zmp_gain * fwd * self.dt))
+            self._shift[1] = max(-lim, min(lim, keep * self._shift[1] + cfg.zmp_gain * lat * self.dt))
+            ref += plan.jac_forward[k] * self._shift[0] + plan.jac_lateral[k] * self._shift[1]
+        if cfg.damping:  # eq. (2) on the supporting ankles: u_c = u - k_d * rate
+            gyro = data.sensordata
+            tilt_rate_error = -gyro[self._gyro] - plan.tilt_rate[k]
+            pitch_rate = gyro[self._gyro + 1]
+            for leg in (("left", "right") if stance is None else (stance,)):
+                ref[self._roll[leg]] = damping_law(ref[self._roll[leg]], -math.degrees(cfg.damping_roll_s),
+                                                   tilt_rate_error)
+                ref[self._pitch[leg]] = damping_law(ref[self._pitch[leg]],
+                                                    self._sign[leg] * math.degrees(cfg.damping_pitch_s), pitch_rate)
+        if swing is not None:
+            load = self.sole_load(data, swing)
+            if not self._touched and k > (plan.lift + plan.land) // 2 and load > cfg.touch_threshold_n:
+                self._touched, self._since_touch = True, 0
+            if cfg.landing_orientation and 0 <= self._since_touch < cfg.landing_window_s / self.dt:
+                torque = data.actuator_force
+                for i, joint in enumerate((self._pitch[swing], self._roll[swing])):
+                    tau = -torque[self._actuator[physics.joint_names()[joint]]]
+                    self._landing[i] = landing_orientation_step(self._landing[i], tau, cfg.landing_damping_nms,
+                                                                cfg.landing_stiffness_nm, self.dt)
+                    ref[joint] += math.degrees(self._landing[i])
+                self._since_touch += 1
+            if (cfg.landing_timing and k == plan.land and
+                    landing_timing_hold(True, self._touched, self._held * self.dt, cfg.landing_max_hold_s)):
+                self._held += 1
+                self.holds += 1
+                return ref  # the schedule waits for touch-down
+            if k == plan.n - 1 and cfg.pelvis_swing:
+                planned = float(np.max(np.abs(plan.com_lateral)))
+                self.swing_scale = swing_amplitude_update(self.swing_scale, self._lateral_peak, planned,
+                                                          cfg.swing_gain, *cfg.swing_limits)
+        self.tick_index = k + 1
+        return ref
+

@@ -5,11 +5,14 @@ Each step runs the paper's five stages (Figure 3): 1 double support, 2 weight sh
 double support), 3 single support while the other leg swings, 4 heel strike (the swing foot descends and lands),
 5 double support.
 
-The reference comes from the cart-table model (eq. 3, ZMP = CoM - z_c/g * CoM''): sagittally the pelvis moves at a
-constant speed within a step, so the ZMP rides with the CoM over the stance foot; laterally the body has no ankle
-roll, so the CoM is swung over the stance foot by rolling the pelvis (the paper's pelvis swing), with the amplitude
-chosen so that the cart-table ZMP of the swing reaches ``zmp_lateral_target`` inside the stance foot. Each step is
-planned as arrays at the control rate and turned into joint references with closed-form inverse kinematics.
+The centre of mass follows the cart-table model (eq. 3). The ZMP reference is laid on the footholds over a horizon
+of steps (on the stance sole in single support, moving between the soles in double support); the divergent
+component of motion xi = c + c'/omega is integrated backward from the end of the horizon,
+xi_k = p_k + (xi_{k+1} - p_k) e^{-omega dt}, and the CoM forward, c' = omega (xi - c), so that
+c - c''/omega^2 equals the ZMP reference exactly and the weight shift precedes each step by itself. The pelvis
+follows the CoM and tilts toward the stance side so both hip rolls stay in Table 2's abduction-only range; joint
+references come from closed-form leg IK, with the ankles keeping the soles level (fully only where an ankle roll
+exists: the 12-DOF variant).
 """
 
 from __future__ import annotations
@@ -22,29 +25,31 @@ import numpy as np
 from biplab.sim import body, kinematics
 
 GRAVITY = 9.81  # m/s^2
-
-STAGE_NAMES = ("double_support", "weight_shift", "single_support", "heel_strike", "double_support_end")
+SOLE_FORWARD_M = 0.02  # the sole's centre lies this far ahead of the ankle
+STAGE_NAMES = {1: "double_support", 2: "weight_shift", 3: "single_support", 4: "heel_strike",
+               5: "double_support_end"}
+HORIZON_TAIL_TICKS = 200  # standing ZMP appended after the horizon so the DCM ends at rest
 
 
 @dataclasses.dataclass(frozen=True)
 class GaitConfig:
     """Walking-pattern parameters (SI units; angles in degrees)."""
 
-    step_period_s: float = 0.60  # duration of one step (half a stride)
-    double_support_ratio: float = 0.25  # share of a step with both feet down (stages 1-2 and 5)
+    step_period_s: float = 0.8  # one step (half a stride)
+    double_support_ratio: float = 0.2  # share of a step with both feet down (stages 1-2 and 5)
     stride_length_m: float = 0.30  # two steps
+    foot_half_width_m: float = 0.085  # each foot's centre line from the walking line (> hip offset: abduction slack)
     swing_height_m: float = 0.05  # foot clearance at mid-swing
-    hip_height_m: float = 0.78  # hip joints above the floor (crouched: the knees stay bent)
-    zmp_lateral_target_m: float = 0.055  # peak lateral ZMP of the swing, from the mid-plane
+    hip_height_m: float = 0.74  # hip joints above the floor (crouched: the knees stay bent)
+    com_height_m: float = 0.70  # z_c of the cart-table model
+    com_forward_of_pelvis_m: float = 0.034  # the CoM's lead over the hip line when standing (measured)
+    torso_lever_m: float = 0.095  # CoM shift per radian of pelvis tilt (torso mass share x its CoM height)
+    torso_pitch_deg: float = 0.0  # forward lean of the torso while walking
     max_turn_per_step_deg: float = 15.0  # hip-yaw heading change allowed in one step
-    torso_pitch_deg: float = 2.0  # forward lean of the torso (pelvis) while walking
-    torso_com_height_m: float = 0.185  # torso centre of mass above the hip line (from the MJCF)
-    torso_mass_ratio: float = 12.0 / 23.41  # torso mass over total mass (from the MJCF)
 
     def __post_init__(self) -> None:
-        positive = ("step_period_s", "stride_length_m", "swing_height_m", "hip_height_m", "zmp_lateral_target_m",
-                    "max_turn_per_step_deg")
-        for name in positive:
+        for name in ("step_period_s", "stride_length_m", "foot_half_width_m", "swing_height_m", "hip_height_m",
+                     "com_height_m", "max_turn_per_step_deg"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"gait.{name} must be positive, got {getattr(self, name)!r}")
         if not 0.0 < self.double_support_ratio < 0.8:
@@ -58,35 +63,58 @@ class GaitConfig:
         return self.stride_length_m / 2.0
 
     @property
-    def sway_amplitude_rad(self) -> float:
-        """Pelvis roll amplitude whose cart-table ZMP swing peaks at ``zmp_lateral_target_m``."""
-        omega = math.pi / self.step_period_s  # the sway is a half sine per step
-        z_c = self.hip_height_m + self.torso_com_height_m * self.torso_mass_ratio
-        lever = self.torso_com_height_m * self.torso_mass_ratio  # CoM shift per radian of pelvis roll
-        com_amplitude = self.zmp_lateral_target_m / (1.0 + omega**2 * z_c / GRAVITY)
-        return float(np.arcsin(min(com_amplitude / lever, 0.5)))
+    def omega(self) -> float:
+        """Natural frequency of the cart-table pendulum, sqrt(g / z_c) (1/s)."""
+        return math.sqrt(GRAVITY / self.com_height_m)
 
 
 @dataclasses.dataclass(frozen=True)
 class Foot:
-    """A foothold: ankle position on the floor plane (x, y) and yaw (rad)."""
+    """A foothold: ankle position on the floor plane (x, y, m) and yaw (rad)."""
 
     x: float
     y: float
     yaw: float
 
+    def sole(self) -> np.ndarray:
+        """Return the sole centre (x, y)."""
+        return np.array([self.x + SOLE_FORWARD_M * math.cos(self.yaw), self.y + SOLE_FORWARD_M * math.sin(self.yaw)])
+
 
 @dataclasses.dataclass(frozen=True)
 class StepPlan:
-    """References for one step at the control rate (N ticks)."""
+    """References for one step (or a stand) at the control rate: N ticks."""
 
-    swing_leg: str
-    joints_deg: np.ndarray  # (N, 10) paper-convention joint references, body.JOINTS order
-    stage: np.ndarray  # (N,) 1..5
-    zmp_ref: np.ndarray  # (N, 2) planned ZMP (world x, y)
-    pelvis: np.ndarray  # (N, 3) planned pelvis position
-    sway: np.ndarray  # (N,) planned lateral pelvis tilt toward +y (rad)
-    landing: Foot  # where the swing foot lands
+    swing_leg: str | None  # None: standing in double support
+    joints_deg: np.ndarray  # (N, J) joint references, paper convention, ``body.joint_names(variant)`` order
+    jac_forward: np.ndarray  # (N, J) d(reference)/d(pelvis shift forward), deg/m
+    jac_lateral: np.ndarray  # (N, J) d(reference)/d(pelvis shift left), deg/m
+    stage: np.ndarray  # (N,) 1..5, see STAGE_NAMES
+    zmp_ref: np.ndarray  # (N, 2) planned ZMP, world
+    com: np.ndarray  # (N, 2) planned CoM
+    dcm: np.ndarray  # (N, 2) planned divergent component of motion
+    pelvis: np.ndarray  # (N, 3) planned pelvis x, y, yaw
+    tilt_rate: np.ndarray  # (N,) planned pelvis tilt rate toward its left (rad/s)
+    midline: np.ndarray  # (N, 2) midpoint of the two ankles (world)
+    pelvis_lateral: np.ndarray  # (N,) planned pelvis offset to the left of the midline (m)
+    com_lateral: np.ndarray  # (N,) planned CoM offset to the left of the midline (m)
+    lift: int  # tick index at which the swing foot leaves the floor
+    land: int  # tick index at which it is planned down
+    feet_end: dict  # leg -> Foot after the step
+
+    @property
+    def stance_leg(self) -> str | None:
+        """The leg that carries the body, None when standing."""
+        return None if self.swing_leg is None else _other(self.swing_leg)
+
+    @property
+    def n(self) -> int:
+        """Number of ticks."""
+        return len(self.stage)
+
+
+def _other(leg: str) -> str:
+    return "left" if leg == "right" else "right"
 
 
 def _smooth(tau: np.ndarray) -> np.ndarray:
@@ -95,113 +123,164 @@ def _smooth(tau: np.ndarray) -> np.ndarray:
     return tau**3 * (10 - 15 * tau + 6 * tau**2)
 
 
-class PatternGenerator:
-    """Plans steps from footholds; owns the feet's and the pelvis's planned state between steps."""
+def _wrap(angle: float) -> float:
+    return math.atan2(math.sin(angle), math.cos(angle))
 
-    def __init__(self, config: GaitConfig, control_dt: float, left: Foot, right: Foot,
+
+def _mean_yaw(feet: dict) -> float:
+    a, b = feet["left"].yaw, feet["right"].yaw
+    return math.atan2(math.sin(a) + math.sin(b), math.cos(a) + math.cos(b))
+
+
+class PatternGenerator:
+    """Plans steps from footholds: ZMP reference, cart-table CoM, pelvis, swing foot and joint references."""
+
+    def __init__(self, config: GaitConfig, control_dt: float, variant: str = "10dof",
                  knee_range: str = "table2") -> None:
         if control_dt <= 0:
             raise ValueError(f"control_dt must be positive, got {control_dt!r}")
         self.config = config
         self.dt = control_dt
-        self.feet = {"left": left, "right": right}
-        ranges = body.joint_ranges(knee_range)
-        self._lower = np.array([ranges[n][0] for n in body.JOINTS])
-        self._upper = np.array([ranges[n][1] for n in body.JOINTS])
+        self.variant = variant
+        self.joints = body.joint_names(variant)
+        ranges = body.joint_ranges(knee_range, variant)
+        self._lower = np.array([ranges[n][0] for n in self.joints])
+        self._upper = np.array([ranges[n][1] for n in self.joints])
 
-    @property
-    def heading(self) -> float:
-        """Mean yaw of the two feet (rad)."""
-        a, b = self.feet["left"].yaw, self.feet["right"].yaw
-        return math.atan2(math.sin(a) + math.sin(b), math.cos(a) + math.cos(b))
-
-    def n_ticks(self) -> int:
+    def ticks_per_step(self) -> int:
         """Control ticks in one step."""
         return max(4, int(round(self.config.step_period_s / self.dt)))
 
-    def landing_for(self, swing_leg: str, step_length: float, heading: float) -> Foot:
-        """Return the foothold of a step of ``step_length`` along ``heading`` with the other foot in stance.
-
-        The new foot lands two hip offsets to the side of the stance foot and ``step_length`` ahead of it along
-        the new heading, so that the pelvis midpoint advances by ``step_length`` per step.
-        """
-        stance = self.feet["right" if swing_leg == "left" else "left"]
+    def foothold(self, stance: Foot, swing_leg: str, heading: float, step_length: float) -> Foot:
+        """Return where ``swing_leg`` lands: ``step_length`` ahead of the stance ankle along ``heading``, two
+        foot half-widths to its side."""
         side = 1.0 if swing_leg == "left" else -1.0
         c, s = math.cos(heading), math.sin(heading)
-        lat = 2.0 * body.HIP_OFFSET_Y * side
-        return Foot(stance.x + c * step_length - s * lat, stance.y + s * step_length + c * lat, heading)
+        lateral = side * 2.0 * self.config.foot_half_width_m
+        return Foot(stance.x + c * step_length - s * lateral, stance.y + s * step_length + c * lateral, heading)
 
-    def plan_step(self, swing_leg: str, landing: Foot, stand_still: bool = False) -> StepPlan:
-        """Plan one step that moves ``swing_leg`` to ``landing``; ``stand_still`` plans a step in place, no sway."""
+    # --- the ZMP reference and the cart-table CoM ----------------------------------------------------------
+    def _zmp_profile(self, feet: dict, steps: list[tuple[str, Foot]], stand_ticks: int) -> np.ndarray:
+        n = self.ticks_per_step()
+        n_ds = max(1, int(round(self.config.double_support_ratio * n / 2)))
+        feet = dict(feet)
+        out = []
+        t = np.arange(n) + 1
+        for swing, landing in steps:
+            start = (feet["left"].sole() + feet["right"].sole()) / 2
+            on_stance = feet[_other(swing)].sole()
+            feet[swing] = landing
+            end = (feet["left"].sole() + feet["right"].sole()) / 2
+            seg = start + (on_stance - start) * np.clip(t / n_ds, 0, 1)[:, None]
+            late = t > n - n_ds
+            seg[late] = (on_stance + (end - on_stance) * np.clip((t - (n - n_ds)) / n_ds, 0, 1)[:, None])[late]
+            out.append(seg)
+        mid = (feet["left"].sole() + feet["right"].sole()) / 2
+        out.append(np.tile(mid, (stand_ticks + HORIZON_TAIL_TICKS, 1)))
+        return np.concatenate(out)
+
+    def _com_from_zmp(self, zmp: np.ndarray, com0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        decay = math.exp(-self.config.omega * self.dt)
+        xi = np.empty_like(zmp)
+        xi[-1] = zmp[-1]
+        for k in range(len(zmp) - 2, -1, -1):  # the bounded solution, backward from rest
+            xi[k] = zmp[k] + (xi[k + 1] - zmp[k]) * decay
+        com = np.empty_like(zmp)
+        c = np.asarray(com0, dtype=float)
+        for k in range(len(zmp)):
+            c = xi[k] + (c - xi[k]) * decay
+            com[k] = c
+        return com, xi
+
+    # --- one step --------------------------------------------------------------------------------------------
+    def plan(self, feet: dict, steps: list[tuple[str, Foot]], com0: np.ndarray,
+             stand_ticks: int | None = None) -> StepPlan:
+        """Plan the first of ``steps`` (a horizon of (swing leg, landing)), or a stand of ``stand_ticks``.
+
+        ``feet`` are the current footholds (measured), ``com0`` the CoM (x, y) the plan starts from.
+        """
         cfg = self.config
-        n = self.n_ticks()
-        t = (np.arange(n) + 1) * self.dt  # references for the end of each tick
-        period = n * self.dt
-        stance_leg = "right" if swing_leg == "left" else "left"
-        stance, start = self.feet[stance_leg], self.feet[swing_leg]
-        t_ds = cfg.double_support_ratio * period
-        lift, land = t_ds / 2.0, period - t_ds / 2.0
-        tau = np.clip((t - lift) / (land - lift), 0.0, 1.0)
-        blend = _smooth(tau)
+        if steps:
+            n = self.ticks_per_step()
+            zmp = self._zmp_profile(feet, steps, 0)
+            swing, landing = steps[0]
+        else:
+            if not stand_ticks or stand_ticks <= 0:
+                raise ValueError(f"stand_ticks must be positive when no step is planned, got {stand_ticks!r}")
+            n = int(stand_ticks)
+            zmp = self._zmp_profile(feet, [], n)
+            swing, landing = None, None
+        com, dcm = self._com_from_zmp(zmp, com0)
+        com, dcm, zmp = com[:n], dcm[:n], zmp[:n]
+        t = (np.arange(n) + 1) * self.dt
+        n_ds = max(1, int(round(cfg.double_support_ratio * n / 2)))
+        lift, land = n_ds, n - n_ds
 
-        # Swing foot: minimum-jerk in the plane, a sin^2 bump in height, yaw blended to the landing yaw.
-        dyaw = math.atan2(math.sin(landing.yaw - start.yaw), math.cos(landing.yaw - start.yaw))
-        swing_xy = np.stack([start.x + (landing.x - start.x) * blend, start.y + (landing.y - start.y) * blend], -1)
-        moving = not (stand_still or (abs(landing.x - start.x) < 1e-9 and abs(landing.y - start.y) < 1e-9
-                                      and abs(dyaw) < 1e-9))
-        swing_z = cfg.swing_height_m * np.sin(np.pi * tau) ** 2 if moving else np.zeros(n)
-        swing_yaw = start.yaw + dyaw * blend
+        ankle = {leg: np.tile([f.x, f.y, body.FOOT_HEIGHT], (n, 1)) for leg, f in feet.items()}
+        foot_yaw = {leg: np.full(n, f.yaw) for leg, f in feet.items()}
+        feet_end = dict(feet)
+        if swing is not None:
+            start = feet[swing]
+            tau = np.clip((np.arange(n) + 1 - lift) / (land - lift), 0.0, 1.0)
+            blend = _smooth(tau)
+            dyaw = _wrap(landing.yaw - start.yaw)
+            moving = math.hypot(landing.x - start.x, landing.y - start.y) > 1e-4 or abs(dyaw) > 1e-4
+            lift_z = cfg.swing_height_m * np.sin(np.pi * tau) ** 2 if moving else np.zeros(n)
+            ankle[swing] = np.column_stack([start.x + (landing.x - start.x) * blend,
+                                            start.y + (landing.y - start.y) * blend, body.FOOT_HEIGHT + lift_z])
+            foot_yaw[swing] = start.yaw + dyaw * blend
+            feet_end[swing] = landing
+        yaw0, yaw1 = _mean_yaw(feet), _mean_yaw(feet_end)
+        pelvis_yaw = yaw0 + _wrap(yaw1 - yaw0) * _smooth(t / (n * self.dt))
 
-        # Pelvis: linear between the double-support midpoints (constant speed: ZMP rides with the CoM).
-        mid0 = np.array([(stance.x + start.x) / 2, (stance.y + start.y) / 2])
-        mid1 = np.array([(stance.x + landing.x) / 2, (stance.y + landing.y) / 2])
-        frac = (t / period)[:, None]
-        pelvis_xy = mid0 + (mid1 - mid0) * frac
-        yaw0 = _mean_angle(stance.yaw, start.yaw)
-        yaw1 = _mean_angle(stance.yaw, landing.yaw)
-        pelvis_yaw = yaw0 + math.atan2(math.sin(yaw1 - yaw0), math.cos(yaw1 - yaw0)) * _smooth(t / period)
-
-        side = 1.0 if stance_leg == "left" else -1.0  # stance side (+y for the left foot)
-        sway = side * (0.0 if stand_still else cfg.sway_amplitude_rad) * np.sin(np.pi * t / period)
-        roll = -sway  # tilting the top toward +y is a negative roll about +x
+        # The pelvis follows the CoM in the heading frame; its tilt carries part of the lateral shift.
+        c, s = np.cos(pelvis_yaw), np.sin(pelvis_yaw)
+        mid_x = (ankle["left"][:, 0] + ankle["right"][:, 0]) / 2
+        mid_y = (ankle["left"][:, 1] + ankle["right"][:, 1]) / 2
+        com_lateral = -(com[:, 0] - mid_x) * s + (com[:, 1] - mid_y) * c
+        lateral = com_lateral / (1.0 + cfg.torso_lever_m / cfg.hip_height_m)
+        forward = (com[:, 0] - mid_x) * c + (com[:, 1] - mid_y) * s - cfg.com_forward_of_pelvis_m
+        pelvis = np.column_stack([mid_x + forward * c - lateral * s, mid_y + forward * s + lateral * c, pelvis_yaw])
+        tilt = np.arctan2(lateral, cfg.hip_height_m)  # toward the pelvis's left
         pitch = np.full(n, math.radians(cfg.torso_pitch_deg))
-        rot = kinematics.pelvis_rotation(roll, pitch, pelvis_yaw)
-        pelvis = np.column_stack([pelvis_xy, np.full(n, cfg.hip_height_m)])
+        joints = self._references(pelvis, tilt, pitch, ankle, foot_yaw)
+        eps = 0.005  # m: finite-difference Jacobians for the ZMP compensator's pelvis shifts
+        fwd = np.column_stack([c, s, np.zeros(n)])
+        left = np.column_stack([-s, c, np.zeros(n)])
+        jac_fwd = (self._references(pelvis + eps * fwd, tilt, pitch, ankle, foot_yaw) - joints) / eps
+        jac_lat = (self._references(pelvis + eps * left, np.arctan2(lateral + eps, cfg.hip_height_m), pitch, ankle,
+                                    foot_yaw) - joints) / eps
 
-        joints = np.zeros((n, len(body.JOINTS)))
-        ankle_world = {
-            stance_leg: np.column_stack([np.full(n, stance.x), np.full(n, stance.y), np.full(n, body.FOOT_HEIGHT)]),
-            swing_leg: np.column_stack([swing_xy, body.FOOT_HEIGHT + swing_z]),
-        }
-        foot_yaw = {stance_leg: np.full(n, stance.yaw), swing_leg: swing_yaw}
-        for leg_index, leg in enumerate(body.LEGS):
-            lat = body.HIP_OFFSET_Y * (1.0 if leg == "left" else -1.0)
-            hip_world = pelvis + rot @ np.array([0.0, lat, 0.0])
-            rel = np.einsum("nji,nj->ni", rot, ankle_world[leg] - hip_world)
-            leg_yaw = foot_yaw[leg] - pelvis_yaw
-            geo = kinematics.leg_ik(rel, leg_yaw, -pitch)
-            joints[:, leg_index * 5:(leg_index + 1) * 5] = kinematics.to_paper(leg, geo)
-        # Joint limits win: e.g. the swing hip cannot adduct (Table 2 hip roll is 0..40), so the swing leg rolls
-        # with the pelvis and its foot swings a little outward.
-        joints = np.clip(joints, self._lower, self._upper)
+        stage = np.ones(n, dtype=np.int8)
+        if swing is not None:
+            k = np.arange(n)
+            stage[(k >= lift // 2)] = 2
+            stage[k >= lift] = 3
+            stage[k >= land - max(1, (land - lift) // 4)] = 4
+            stage[k >= land] = 5
+        return StepPlan(swing, joints, jac_fwd, jac_lat, stage, zmp, com, dcm, pelvis,
+                        np.gradient(tilt, self.dt) if n > 1 else np.zeros(n), np.column_stack([mid_x, mid_y]),
+                        lateral, com_lateral, lift, land, feet_end)
 
-        stage = np.full(n, 3)
-        stage[t <= lift / 2] = 1
-        stage[(t > lift / 2) & (t <= lift)] = 2
-        stage[(t > land - 0.25 * (land - lift)) & (t <= land)] = 4
-        stage[t > land] = 5
-        support = np.array([stance.x, stance.y])
-        zmp_ref = np.where((stage == 3)[:, None] | (stage == 4)[:, None], support, pelvis_xy)
-        self.feet[swing_leg] = landing
-        return StepPlan(swing_leg, joints, stage, zmp_ref, pelvis, sway, landing)
-
-
-def _mean_angle(a: float, b: float) -> float:
-    return math.atan2(math.sin(a) + math.sin(b), math.cos(a) + math.cos(b))
+    def _references(self, pelvis: np.ndarray, tilt: np.ndarray, pitch: np.ndarray, ankle: dict,
+                    foot_yaw: dict) -> np.ndarray:
+        """Return joint references (N, J) in degrees for pelvis poses and ankle positions (closed-form IK)."""
+        n = len(pelvis)
+        rot = kinematics.pelvis_rotation(-tilt, pitch, pelvis[:, 2])  # tilting left is a negative roll about +x
+        hip_line = np.column_stack([pelvis[:, :2], np.full(n, self.config.hip_height_m)])
+        per_leg = len(self.joints) // 2
+        out = np.zeros((n, len(self.joints)))
+        for i, leg in enumerate(body.LEGS):
+            offset = body.HIP_OFFSET_Y * (1.0 if leg == "left" else -1.0)
+            hip = hip_line + rot @ np.array([0.0, offset, 0.0])
+            rel = np.einsum("nji,nj->ni", rot, ankle[leg] - hip)
+            angles = kinematics.leg_ik_level_sole(leg, rel, foot_yaw[leg] - pelvis[:, 2], rot, foot_yaw[leg])
+            out[:, i * per_leg:(i + 1) * per_leg] = angles[:, :per_leg]
+        return np.clip(out, self._lower, self._upper)  # the servos' ranges win (e.g. no hip adduction)
 
 
-def home_feet(x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> tuple[Foot, Foot]:
+def home_feet(x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> dict:
     """Return the two footholds of a square stance under the hips."""
     c, s = math.cos(yaw), math.sin(yaw)
     d = body.HIP_OFFSET_Y
-    return Foot(x - s * d, y + c * d, yaw), Foot(x + s * d, y - c * d, yaw)
+    return {"left": Foot(x - s * d, y + c * d, yaw), "right": Foot(x + s * d, y - c * d, yaw)}

@@ -79,3 +79,22 @@ def to_paper(leg: str, geometric: np.ndarray) -> np.ndarray:
 def from_paper(leg: str, paper_deg: np.ndarray) -> np.ndarray:
     """Convert paper-convention degrees (N, 5) for ``leg`` to geometric radians."""
     return np.radians(paper_deg * _PAPER_SIGN[leg])
+
+
+def leg_ik_level_sole(leg: str, ankle_in_pelvis: np.ndarray, leg_yaw: np.ndarray, pelvis_rot: np.ndarray,
+                      foot_yaw_world: np.ndarray) -> np.ndarray:
+    """Return paper-convention degrees (N, 6: yaw, roll, hip, knee, ankle pitch, ankle roll) with a level sole.
+
+    Position comes from ``leg_ik``; then the ankle pitch and roll that make the sole level with world yaw
+    ``foot_yaw_world`` solve R_leg^T Rz(foot yaw) = Ry(-pitch) Rx(roll). A 10-DOF leg drops the ankle roll column
+    (its sole then tilts by whatever roll remains).
+    """
+    geo = leg_ik(ankle_in_pelvis, leg_yaw, np.zeros(len(ankle_in_pelvis)))
+    yaw, roll, hip, knee = geo[:, 0], geo[:, 1], geo[:, 2], geo[:, 3]
+    r_leg = pelvis_rot @ rot_z(yaw) @ rot_x(roll)
+    m = np.einsum("nji,njk->nik", r_leg, rot_z(foot_yaw_world))
+    ankle_roll = np.arctan2(-m[:, 1, 2], m[:, 1, 1])
+    sole_pitch = np.arctan2(-m[:, 2, 0], m[:, 0, 0])
+    ankle = -sole_pitch - hip + knee - np.radians(body.FOOT_MOUNT_DEG)
+    paper = to_paper(leg, np.stack([yaw, roll, hip, knee, ankle], axis=-1))
+    return np.column_stack([paper, np.degrees(ankle_roll)])

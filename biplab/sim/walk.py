@@ -7,8 +7,7 @@ command prints one JSON object of the measurements; otherwise a short table.
 
 from __future__ import annotations
 
-import argparse
-import json
+import dataclasses
 import math
 import sys
 import time
@@ -16,7 +15,8 @@ import time
 import numpy as np
 
 import biplab.sim as sim
-from biplab.sim import walk_to_object, walker as walker_mod, zmp
+from biplab import cli
+from biplab.sim import controllers, walk_to_object, walker as walker_mod, zmp
 
 REACH_M = walk_to_object.TARGET_REACHED_M
 
@@ -36,20 +36,20 @@ def raw_mj_step_rate(physics, n: int = 20000) -> float:
 
 
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
-        max_sim_s: float | None = None) -> dict:
+        max_sim_s: float | None = None, variant: str = walker_mod.DEFAULT_VARIANT) -> dict:
     """Walk ``strides`` strides toward the (moving) target and return the measurements.
 
     ``goal_fn(physics, walker) -> xy or None`` supplies the goal; by default the target's true position.
     """
-    if not isinstance(strides, int) or strides <= 0:
+    if isinstance(strides, bool) or not isinstance(strides, int) or strides <= 0:
         raise ValueError(f"strides must be a positive integer, got {strides!r}")
     config = config or walker_mod.WalkerConfig()
-    env = sim.load(seed=seed)
+    env = sim.load(seed=seed, variant=variant)
     env.reset()
     physics, task = env.physics, env.task
     dt = env.control_timestep()
     n_sub = int(round(dt / physics.model.opt.timestep))
-    walker = walker_mod.Walker(config, dt)
+    walker = walker_mod.Walker(config, dt, variant)
     walker.reset(physics)
     goal_fn = goal_fn or (lambda p, w: p.object_positions()[p.target_label()][:2])
     max_sim_s = max_sim_s or strides * 2 * config.gait.step_period_s * 4 + 20.0
@@ -105,6 +105,8 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     del was_standing
     wall = time.perf_counter() - t0
     return {
+        "variant": variant,
+        "controllers": list(config.controllers.enabled()),
         "strides": walker.steps_taken // 2,
         "falls": falls,
         "targets_reached": reached,
@@ -120,33 +122,29 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     }
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
-    return value
-
-
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit code (2 for usage and input errors)."""
-    parser = argparse.ArgumentParser(prog="python -m biplab.sim.walk", description=__doc__.splitlines()[0])
-    parser.add_argument("--strides", type=_positive_int, default=20, help="strides to walk (two steps each)")
+    parser = cli.ArgumentParser(prog="python -m biplab.sim.walk", description=__doc__.splitlines()[0])
+    parser.add_argument("--strides", type=cli.positive_int, default=20, help="strides to walk (two steps each)")
     parser.add_argument("--seed", type=int, default=0, help="root seed of the arena and the target placements")
+    parser.add_argument("--variant", default=walker_mod.DEFAULT_VARIANT, choices=sim.body.VARIANTS,
+                        help="body: 12dof (default; adds ankle roll, which lateral balance needs) or 10dof (the "
+                             "paper's body, which cannot carry its CoM over the stance foot; see README)")
+    parser.add_argument("--controllers", default=None, metavar="NAMES",
+                        help="comma-separated online controllers to switch on (default: the config's defaults; "
+                             f"'none' for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     try:
-        result = run(args.strides, args.seed)
+        config = walker_mod.WalkerConfig()
+        if args.controllers is not None:
+            names = [] if args.controllers.strip() == "none" else [n.strip() for n in args.controllers.split(",")]
+            config = dataclasses.replace(config, controllers=controllers.ControllerConfig.only(*names))
+        result = run(args.strides, args.seed, config=config, variant=args.variant)
     except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    if args.json:
-        print(json.dumps(result))
-    else:
-        for key, value in result.items():
-            print(f"{key:>22}  {value:.4g}" if isinstance(value, float) else f"{key:>22}  {value}")
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return cli.USAGE_ERROR
+    cli.print_result(result, args.json)
     return 0
 
 

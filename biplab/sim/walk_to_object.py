@@ -2,7 +2,7 @@
 
 Laid out like dm_control's suite domains: the MJCF beside the module, a ``Physics`` subclass of named accessors, a
 ``Task`` that is a function of physics only and takes all randomness through ``random``, and a tagged registry.
-The action is the 10 joint position references in degrees (paper convention, ``body.JOINTS`` order) that the
+The action is the joint position references in degrees (paper convention, ``body.joint_names(variant)``) that the
 compliant servos of eq. (1) track; walking controllers live outside the task (``biplab.sim.controllers``).
 """
 
@@ -11,6 +11,7 @@ from __future__ import annotations
 import collections
 import math
 import os
+import re
 
 import mujoco as mj
 import numpy as np
@@ -34,10 +35,27 @@ FOOT_GEOMS = ("left_foot", "right_foot")
 SUITE = containers.TaggedTasks()
 
 
-def get_model_and_assets() -> tuple[str, dict]:
-    """Return the MJCF string and its (empty) asset dict."""
+def get_model_and_assets(variant: str = "10dof") -> tuple[str, dict]:
+    """Return the MJCF string of a body variant and its (empty) asset dict.
+
+    The 12-DOF variant is the same file with an ankle roll joint and servo per leg inserted after ankle pitch;
+    the roll axis is the sole's long axis (the foot is mounted 10 deg toes-up).
+    """
+    body.check_variant(variant)
     with open(_XML_PATH) as f:
-        return f.read(), {}
+        xml = f.read()
+    if variant == "12dof":
+        lo, hi = body.ANKLE_ROLL_RANGE
+        for leg in body.LEGS:
+            pitch_joint = re.search(rf'<joint name="{leg}_ankle_pitch"[^>]*/>', xml)
+            roll_joint = f'\n            <joint name="{leg}_ankle_roll" axis="0.9848 0 0.1736" range="{lo:g} {hi:g}"/>'
+            xml = xml[:pitch_joint.end()] + roll_joint + xml[pitch_joint.end():]
+            pitch_servo = re.search(rf'<position name="{leg}_ankle_pitch"[^>]*/>', xml)
+            roll_servo = (f'\n    <position name="{leg}_ankle_roll" joint="{leg}_ankle_roll" kp="800" kv="16" '
+                          'forcerange="-100 100"/>')
+            xml = xml[:pitch_servo.end()] + roll_servo + xml[pitch_servo.end():]
+        xml = xml.replace('<mujoco model="biplab_biped">', '<mujoco model="biplab_biped12">')
+    return xml, {}
 
 
 class Physics(mujoco.Physics):
@@ -48,11 +66,12 @@ class Physics(mujoco.Physics):
         cache = getattr(self, "_biplab_idx", None)
         if cache is None or cache["model_ptr"] != self.model.ptr:
             m = self.model
-            jid = [m.name2id(name, "joint") for name in body.JOINTS]
+            jid = [j for j in range(m.njnt) if m.jnt_type[j] == 3]  # the actuated hinges, MJCF order
             foot_body = [m.name2id(f"{leg}_foot", "body") for leg in body.LEGS]
             robot_geoms = {i for i in range(m.ngeom) if m.geom_bodyid[i] in self._robot_bodies()}
             cache = {
                 "model_ptr": self.model.ptr,
+                "joint_names": tuple(m.id2name(j, "joint") for j in jid),
                 "qpos": np.array([m.jnt_qposadr[j] for j in jid]),
                 "qvel": np.array([m.jnt_dofadr[j] for j in jid]),
                 "torso": m.name2id("torso", "body"),
@@ -80,16 +99,20 @@ class Physics(mujoco.Physics):
         return {i for i in range(self.model.nbody) if self.model.body_rootid[i] == torso}
 
     # --- joints ---------------------------------------------------------------------------------------------
+    def joint_names(self) -> tuple[str, ...]:
+        """Return the actuated joints in MJCF order (``body.joint_names(variant)``)."""
+        return self._indices()["joint_names"]
+
     def joint_angle_array(self) -> np.ndarray:
-        """Return the 10 joint angles in degrees (paper convention, ``body.JOINTS`` order)."""
+        """Return the joint angles in degrees (paper convention, ``joint_names()`` order)."""
         return np.degrees(self.data.qpos[self._indices()["qpos"]])
 
     def joint_angles(self) -> dict[str, float]:
         """Return the joint angles in degrees by joint name (paper convention)."""
-        return dict(zip(body.JOINTS, self.joint_angle_array().tolist()))
+        return dict(zip(self.joint_names(), self.joint_angle_array().tolist()))
 
     def joint_velocity_array(self) -> np.ndarray:
-        """Return the 10 joint velocities in deg/s."""
+        """Return the joint velocities in deg/s."""
         return np.degrees(self.data.qvel[self._indices()["qvel"]])
 
     # --- torso ----------------------------------------------------------------------------------------------
@@ -270,11 +293,13 @@ def _object_half_height(physics: Physics, label: str) -> float:
 class WalkToObject(base.Task):
     """Stand in the paper's start pose in an arena of objects and walk to the target object."""
 
-    def __init__(self, random=None, knee_range: str = "table2", target: str | None = None,
+    def __init__(self, random=None, variant: str = "10dof", knee_range: str = "table2", target: str | None = None,
                  target_distance_m: tuple[float, float] = (2.0, 4.0), target_bearing_deg: float = 45.0,
                  randomize_lighting: bool = False) -> None:
         """Configure the task; ``random`` is a seed or ``numpy.random.RandomState`` (dm_control's convention)."""
-        self._ranges = body.joint_ranges(knee_range)  # validates knee_range
+        self._ranges = body.joint_ranges(knee_range, variant)  # validates knee_range and variant
+        self.variant = variant
+        self._joints = body.joint_names(variant)
         if target is not None and target not in OBJECT_LABELS:
             raise ValueError(f"target must be one of {OBJECT_LABELS} or None, got {target!r}")
         lo, hi = target_distance_m
@@ -287,14 +312,17 @@ class WalkToObject(base.Task):
         self._distance = (float(lo), float(hi))
         self._bearing = math.radians(target_bearing_deg)
         self._randomize_lighting = bool(randomize_lighting)
-        lo_hi = np.array([self._ranges[name] for name in body.JOINTS])
+        lo_hi = np.array([self._ranges[name] for name in self._joints])
         self._lower, self._upper = lo_hi[:, 0], lo_hi[:, 1]
         super().__init__(random=random)
 
     # --- episode --------------------------------------------------------------------------------------------
     def initialize_episode(self, physics: Physics) -> None:
         """Put the robot in the paper's start pose, feet flat on the floor, and scatter the objects."""
-        start = body.start_pose()
+        if physics.joint_names() != self._joints:
+            raise ValueError(f"the physics has joints {physics.joint_names()}, the task expects variant "
+                             f"{self.variant!r}")
+        start = body.start_pose(self.variant)
         for name, deg in start.items():
             physics.named.data.qpos[name] = math.radians(deg)
         physics.data.qvel[:] = 0.0
@@ -306,7 +334,7 @@ class WalkToObject(base.Task):
         physics.forward()
         sole = min(_lowest_point(physics, g) for g in FOOT_GEOMS)
         physics.named.data.qpos["root"][2] -= sole - 1e-4
-        physics.data.ctrl[:] = np.radians(np.array([start[name] for name in body.JOINTS]))
+        physics.data.ctrl[:] = np.radians(np.array([start[name] for name in self._joints]))
         self.place_objects(physics, heading=0.0, origin=(0.0, 0.0))
         if self._randomize_lighting:
             self._randomise_light(physics)
@@ -361,8 +389,8 @@ class WalkToObject(base.Task):
 
     # --- step -----------------------------------------------------------------------------------------------
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
-        """Return the spec of the 10 joint references in degrees (paper convention, Table 2 ranges)."""
-        return specs.BoundedArray((len(body.JOINTS),), np.float64, self._lower, self._upper, name="joint_refs_deg")
+        """Return the spec of the joint references in degrees (paper convention, Table 2 ranges)."""
+        return specs.BoundedArray((len(self._joints),), np.float64, self._lower, self._upper, name="joint_refs_deg")
 
     def before_step(self, action, physics: Physics) -> None:
         """Send the joint references (deg) to the position servos, clipped to the joint ranges."""
@@ -405,9 +433,10 @@ def _lowest_point(physics: Physics, geom: str) -> float:
 
 
 @SUITE.add("biplab")
-def walk_to_object(time_limit: float = DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, **task_kwargs):
-    """Return the walk-to-object environment."""
-    physics = Physics.from_xml_string(*get_model_and_assets())
-    task = WalkToObject(random=random, **task_kwargs)
+def walk_to_object(time_limit: float = DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None,
+                   variant: str = "10dof", **task_kwargs):
+    """Return the walk-to-object environment for a body variant ("10dof", the paper's, or "12dof")."""
+    task = WalkToObject(random=random, variant=variant, **task_kwargs)  # validates before building physics
+    physics = Physics.from_xml_string(*get_model_and_assets(variant))
     return control.Environment(physics, task, time_limit=time_limit, control_timestep=CONTROL_TIMESTEP,
                                **(environment_kwargs or {}))

@@ -1,8 +1,10 @@
 """A walking controller: the pattern generator plus the online controllers, steered toward a goal point.
 
-``Walker`` is the policy side of the scripted walk: each control tick it reads the robot's sensors through the
-task's ``Physics`` accessors and returns the 10 joint references for ``env.step``. Between steps it decides the next
-step (length and heading) from a goal position given by its caller (ground truth, or vision).
+``Walker`` is the policy side of the scripted walk: each control tick it returns the joint references for
+``env.step`` from the robot's sensors (through the task's ``Physics``). Whenever a step ends it plans the next one
+toward ``walker.goal`` (ground truth or vision, set by its caller): turn in place while the goal is far off the
+heading, walk with turning through hip yaw, shorten the last steps, close the feet and stand once the goal is
+``stop_distance_m`` away.
 """
 
 from __future__ import annotations
@@ -12,117 +14,142 @@ import math
 
 import numpy as np
 
-from biplab.sim import body, controllers, gait
+from biplab.sim import controllers, gait
 
+# The walking body: the 10-DOF body cannot carry its CoM over the stance foot (no ankle roll, hip roll abducts
+# only), so the walker defaults to the 12-DOF variant; "10dof" stays selectable and measured beside it.
+DEFAULT_VARIANT = "12dof"
 STOP_DISTANCE_M = 0.40  # aim to stop this far from the object's centre (the reach radius is 0.5 m)
 
 
 @dataclasses.dataclass(frozen=True)
 class WalkerConfig:
-    """The walking pattern and controller settings."""
+    """The walking pattern, the controller settings and the navigation rule."""
 
     gait: gait.GaitConfig = gait.GaitConfig()
     controllers: controllers.ControllerConfig = controllers.ControllerConfig()
     stop_distance_m: float = STOP_DISTANCE_M
-    settle_s: float = 0.6  # blend from the start pose into the walking posture
+    settle_s: float = 0.8  # blend from the start pose into the walking posture
+    stand_s: float = 0.5  # length of one standing plan
+    turn_in_place_deg: float = 30.0  # goals further off the heading than this are faced before walking
+    horizon_steps: int = 3  # steps of ZMP preview
+    com_from_sensors: bool = True  # start each plan from the measured CoM (else from the last plan's end)
 
     def __post_init__(self) -> None:
-        if not self.stop_distance_m > 0:
-            raise ValueError(f"stop_distance_m must be positive, got {self.stop_distance_m!r}")
-        if not self.settle_s > 0:
-            raise ValueError(f"settle_s must be positive, got {self.settle_s!r}")
+        for name in ("stop_distance_m", "settle_s", "stand_s", "turn_in_place_deg"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"walker.{name} must be positive, got {getattr(self, name)!r}")
+        if self.horizon_steps < 1:
+            raise ValueError(f"walker.horizon_steps must be >= 1, got {self.horizon_steps!r}")
 
 
 class Walker:
-    """Turns goal positions into steps and steps into per-tick joint references with feedback."""
+    """Turns a goal position into steps and steps into per-tick joint references with feedback."""
 
-    def __init__(self, config: WalkerConfig, control_dt: float) -> None:
+    def __init__(self, config: WalkerConfig, control_dt: float, variant: str = DEFAULT_VARIANT) -> None:
         self.config = config
         self.dt = control_dt
-        self._plan: gait.StepPlan | None = None
-        self._tick = 0
-        self._swing = "right"
-        self._steps_taken = 0
-        self._prev_length = 0.0
-        self._hold_s = 0.0
-        self._landing = {leg: 0.0 for leg in body.LEGS}
+        self.variant = variant
+        self.pg = gait.PatternGenerator(config.gait, control_dt, variant)
         self.goal: np.ndarray | None = None
-        self.standing = True
-        self.events: list[str] = []
+        self.steps_taken = 0
+        self.plan: gait.StepPlan | None = None
 
     # --- lifecycle ------------------------------------------------------------------------------------------
     def reset(self, physics) -> None:
-        """Start from the robot's current pose: blend into the walking posture over ``settle_s``."""
-        feet = physics.foot_poses()
-        left = gait.Foot(feet["left"][0][0], feet["left"][0][1], feet["left"][1])
-        right = gait.Foot(feet["right"][0][0], feet["right"][0][1], feet["right"][1])
-        self.pg = gait.PatternGenerator(self.config.gait, self.dt, left, right)
-        home = self.pg.plan_step("right", right, stand_still=True)
+        """Start from the robot's current pose: blend into the planned standing posture over ``settle_s``."""
+        if physics.joint_names() != self.pg.joints:
+            raise ValueError(f"walker variant {self.variant!r} does not match the physics' joints")
+        self.ctl = controllers.OnlineControllers(self.config.controllers, physics, self.config.gait.omega, self.dt)
+        self._com = physics.center_of_mass()[:2]
+        self._swing = "right"
+        self._length = 0.0  # length of the last walking step
+        self._closed = True  # feet side by side (no closing step owed)
         n = max(1, int(round(self.config.settle_s / self.dt)))
+        stand = self.pg.plan(self._feet(physics), [], self._com, stand_ticks=n)
         start = physics.joint_angle_array()
         blend = gait._smooth(np.arange(1, n + 1) / n)[:, None]
-        joints = start + (home.joints_deg[0] - start) * blend
-        self._plan = dataclasses.replace(
-            home, joints_deg=joints, stage=np.ones(n, dtype=int), zmp_ref=np.repeat(home.zmp_ref[:1], n, 0),
-            pelvis=np.repeat(home.pelvis[:1], n, 0), sway=np.zeros(n))
-        self._tick = 0
-        self._swing = "right"
-        self.standing = True
+        settle = dataclasses.replace(stand, joints_deg=start + (stand.joints_deg - start) * blend)
+        self._start(settle)
+
+    def _start(self, plan: gait.StepPlan) -> None:
+        self.plan = plan
+        self.ctl.start(plan)
+
+    @property
+    def standing(self) -> bool:
+        """True while the robot stands in double support with nothing planned."""
+        return self.plan is not None and self.plan.swing_leg is None and self._closed
 
     # --- per tick -------------------------------------------------------------------------------------------
     def __call__(self, physics) -> np.ndarray:
         """Return the joint references (deg) for the next control tick."""
-        if self._plan is None:
+        if self.plan is None:
             raise RuntimeError("Walker.reset(physics) must be called before the first tick")
-        if self._tick >= len(self._plan.stage):
-            self._next_step(physics)
-        plan, k = self._plan, self._tick
-        ref = plan.joints_deg[k].copy()
-        cfg = self.config.controllers
-        stance = "left" if plan.swing_leg == "right" else "right"
-        if cfg.damping:
-            rate = physics.gyro()  # torso frame: x roll rate, y pitch rate (forward +)
-            s = body.leg_sign(stance)
-            ref[_IDX[f"{stance}_ankle_pitch"]] -= s * math.degrees(cfg.damping_gain_pitch_s * rate[1])
-            ref[_IDX[f"{stance}_hip_roll"]] += math.degrees(cfg.damping_gain_roll_s * rate[0])
-        self._tick += 1
-        return ref
+        if self.ctl.done:
+            self._com = physics.center_of_mass()[:2] if self.config.com_from_sensors else self.plan.com[-1]
+            self._next(physics)
+        return self.ctl.step(physics)
 
     # --- between steps --------------------------------------------------------------------------------------
-    def _next_step(self, physics) -> None:
-        """Plan the next step toward the goal (or stand when there is none or it is reached)."""
-        cfg = self.config
-        length, heading, stand = 0.0, self.pg.heading, True
-        if self.goal is not None:
-            pos = physics.torso_position()
-            delta = self.goal[:2] - pos[:2]
-            dist = float(np.hypot(*delta))
-            bearing = math.atan2(delta[1], delta[0]) - self.pg.heading
-            bearing = math.atan2(math.sin(bearing), math.cos(bearing))
-            turn_max = math.radians(cfg.gait.max_turn_per_step_deg)
-            turn = max(-turn_max, min(turn_max, bearing))
-            remaining = dist - cfg.stop_distance_m
-            if remaining > 0.05 or abs(bearing) > math.radians(10):
-                stand = False
-                heading = self.pg.heading + turn
-                aligned = max(0.0, math.cos(bearing)) if abs(bearing) < math.radians(30) else 0.0
-                length = min(cfg.gait.step_length_m, max(0.0, remaining), self._prev_length + 0.05) * aligned
-        self.standing = stand and self._prev_length == 0.0
-        if self.standing:
-            self._plan = self.pg.plan_step(self._swing, self.pg.feet[self._swing], stand_still=True)
-            self._prev_length = 0.0
+    def _feet(self, physics) -> dict:
+        return {leg: gait.Foot(float(p[0]), float(p[1]), yaw) for leg, (p, yaw) in physics.foot_poses().items()}
+
+    def _next(self, physics) -> None:
+        """Plan the next step toward the goal, a closing step, or a stand."""
+        feet = self._feet(physics)
+        steps, closing = self._horizon(feet, physics)
+        if steps:
+            plan = self.pg.plan(feet, steps, self._com)
+            self._closed = closing
+            self._length = 0.0 if closing else _step_length(feet, steps[0])
+            self._swing = gait._other(self._swing)
+            self.steps_taken += 1
         else:
-            landing = self.pg.landing_for(self._swing, length, heading)
-            self._plan = self.pg.plan_step(self._swing, landing)
-            self._prev_length = length
-            self._swing = "left" if self._swing == "right" else "right"
-            self._steps_taken += 1
-        self._tick = 0
+            plan = self.pg.plan(feet, [], self._com, stand_ticks=max(1, int(round(self.config.stand_s / self.dt))))
+            self._length = 0.0
+        self._start(plan)
 
-    @property
-    def steps_taken(self) -> int:
-        """Steps (single-foot moves) taken so far."""
-        return self._steps_taken
+    def _horizon(self, feet: dict, physics) -> tuple[list[tuple[str, gait.Foot]], bool]:
+        """Return up to ``horizon_steps`` (swing leg, landing) steps toward the goal ([] to stand) and whether the
+        first is the closing step that brings the feet side by side."""
+        cfg, g = self.config, self.config.gait
+        heading = gait._mean_yaw(feet)
+        if self.goal is None:
+            return (self._closing(feet), True) if not self._closed else ([], True)
+        pos = physics.torso_position()[:2]
+        delta = np.asarray(self.goal[:2]) - pos
+        bearing = gait._wrap(math.atan2(delta[1], delta[0]) - heading)
+        remaining = float(np.hypot(*delta)) - cfg.stop_distance_m
+        facing = abs(bearing) <= math.radians(10.0)
+        if remaining <= 0.03 and (facing or remaining <= 0.0):
+            return (self._closing(feet), True) if not self._closed else ([], True)
+        steps, leg, feet_h, length_prev = [], self._swing, dict(feet), self._length
+        for _ in range(cfg.horizon_steps):
+            turn_max = math.radians(g.max_turn_per_step_deg)
+            turn = max(-turn_max, min(turn_max, bearing))
+            in_place = abs(bearing) > math.radians(cfg.turn_in_place_deg) or remaining <= 0.03
+            length = 0.0 if in_place else min(g.step_length_m, remaining, length_prev + 0.075)
+            length *= max(0.0, 1.0 - abs(turn) / math.radians(30.0))
+            stance = feet_h[gait._other(leg)]
+            landing = self.pg.foothold(stance, leg, gait._wrap(gait._mean_yaw(feet_h) + turn), length)
+            steps.append((leg, landing))
+            feet_h[leg] = landing
+            bearing -= turn
+            remaining -= length
+            length_prev = length
+            leg = gait._other(leg)
+        return steps, False
+
+    def _closing(self, feet: dict) -> list[tuple[str, gait.Foot]]:
+        """Return the step that brings the feet side by side (then the robot stands)."""
+        stance = feet[gait._other(self._swing)]
+        return [(self._swing, self.pg.foothold(stance, self._swing, stance.yaw, 0.0))]
 
 
-_IDX = {name: i for i, name in enumerate(body.JOINTS)}
+def _step_length(feet: dict, step: tuple[str, gait.Foot]) -> float:
+    """Forward distance of a landing ahead of the stance foot along its heading (m)."""
+    leg, landing = step
+    stance = feet[gait._other(leg)]
+    return (landing.x - stance.x) * math.cos(landing.yaw) + (landing.y - stance.y) * math.sin(landing.yaw)
+

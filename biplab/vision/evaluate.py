@@ -9,15 +9,13 @@ behind others) and empties every fifth frame by moving every object behind the r
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import math
-import sys
 import time
 
 import numpy as np
 
+from biplab import cli
 from biplab.vision import detect, geometry
 
 MIN_VISIBLE_PX = 100  # objects with fewer visible pixels are "don't care": neither missed nor false
@@ -125,16 +123,9 @@ def run(scenes: int, seed: int, width: int = 320, height: int = 240, method: str
     return summarise(frames, locate_s, render_s)
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        """Print one line on stderr and exit 2."""
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
-        raise SystemExit(2)
-
-
 def main(argv=None) -> int:
     """Run the evaluation from the command line and print the metrics (``--json``: one JSON object)."""
-    parser = _Parser(prog="python -m biplab.vision.evaluate", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="python -m biplab.vision.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=100, help="number of rendered scenes")
     parser.add_argument("--seed", type=int, default=0, help="root seed of placement and lighting")
     parser.add_argument("--width", type=int, default=320, help="image width px")
@@ -150,11 +141,7 @@ def main(argv=None) -> int:
         if getattr(args, name) < 16:
             parser.error(f"--{name} must be >= 16 px, got {getattr(args, name)}")
     result = run(args.scenes, args.seed, args.width, args.height, args.method)
-    if args.json:
-        print(json.dumps(result))
-    else:
-        for key, val in result.items():
-            print(f"{key:34s} {val:.4g}" if isinstance(val, float) else f"{key:34s} {val}")
+    cli.print_result(result, args.json)
     return 0
 
 
