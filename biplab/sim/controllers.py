@@ -185,8 +185,9 @@ class OnlineControllers:
             keep = 1.0 - cfg.zmp_leak_per_s * self.dt
             fwd, lat = ex * c + ey * s, -ex * s + ey * c
             lim = cfg.zmp_limit_m
-            self._shift[0] = max(-lim, min(lim, keep * self._shift[0] + cfg.zmp_gain * fwd * self.dt))
-            self._shift[1] = max(-lim, min(lim, keep * self._shift[1] + cfg.zmp_gain * lat * self.dt))
+            # A DCM ahead of its reference needs the ZMP further ahead: pull the pelvis back (and vice versa).
+            self._shift[0] = max(-lim, min(lim, keep * self._shift[0] - cfg.zmp_gain * fwd * self.dt))
+            self._shift[1] = max(-lim, min(lim, keep * self._shift[1] - cfg.zmp_gain * lat * self.dt))
             ref += plan.jac_forward[k] * self._shift[0] + plan.jac_lateral[k] * self._shift[1]
         if cfg.damping:  # eq. (2) on the supporting ankles: u_c = u - k_d * rate
             gyro = data.sensordata

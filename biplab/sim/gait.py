@@ -180,16 +180,23 @@ class PatternGenerator:
         return np.concatenate(out)
 
     def _com_from_zmp(self, zmp: np.ndarray, com0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        decay = math.exp(-self.config.omega * self.dt)
-        xi = np.empty_like(zmp)
-        xi[-1] = zmp[-1]
-        for k in range(len(zmp) - 2, -1, -1):  # the bounded solution, backward from rest
-            xi[k] = zmp[k] + (xi[k + 1] - zmp[k]) * decay
-        com = np.empty_like(zmp)
-        c = np.asarray(com0, dtype=float)
-        for k in range(len(zmp)):
-            c = xi[k] + (c - xi[k]) * decay
-            com[k] = c
+        """Return the CoM and DCM (N, 2) for a ZMP reference (N, 2) and the starting CoM.
+
+        Discrete cart-table solution with e = exp(-omega dt): backward xi_k = p_k + (xi_{k+1} - p_k) e from
+        xi_{N-1} = p_{N-1} (the bounded DCM), forward c_k = xi_k + (c_{k-1} - xi_k) e from c_{-1} = com0. Both
+        recursions are unrolled into weighted cumulative sums, so the plan costs no Python loop per tick.
+        """
+        e = math.exp(-self.config.omega * self.dt)
+        n = len(zmp)
+        k = np.arange(n, dtype=float)[:, None]
+        # xi_k = (1 - e) sum_{j=k}^{n-2} e^(j-k) p_j + e^(n-1-k) p_{n-1}
+        weighted = np.zeros_like(zmp)
+        weighted[:-1] = (e ** k[:-1]) * zmp[:-1]
+        tail = np.cumsum(weighted[::-1], axis=0)[::-1]
+        xi = (1.0 - e) * e ** (-k) * tail + e ** (n - 1 - k) * zmp[-1]
+        # c_k = (1 - e) sum_{j=0}^{k} e^(k-j) xi_j + e^(k+1) c0
+        head = np.cumsum(e ** (-k) * xi, axis=0)
+        com = (1.0 - e) * e**k * head + e ** (k + 1) * np.asarray(com0, dtype=float)
         return com, xi
 
     # --- one step --------------------------------------------------------------------------------------------

@@ -21,18 +21,39 @@ from biplab.sim import controllers, walk_to_object, walker as walker_mod, zmp
 REACH_M = walk_to_object.TARGET_REACHED_M
 
 
-def raw_mj_step_rate(physics, n: int = 20000) -> float:
-    """Return raw ``mujoco.mj_step`` calls per second on a copy of the model and state (same process)."""
-    import mujoco
+class RawStepRate:
+    """Times raw ``mujoco.mj_step`` on a copy of the model in short bursts interleaved with the walk.
 
-    model = physics.model.ptr
-    data = mujoco.MjData(model)
-    data.qpos[:] = physics.data.qpos
-    data.ctrl[:] = physics.data.ctrl
-    mujoco.mj_forward(model, data)
-    t0 = time.perf_counter()
-    mujoco.mj_step(model, data, n)
-    return n / (time.perf_counter() - t0)
+    Measuring side by side, under the same machine load as the environment steps, keeps the ratio of the two rates
+    meaningful on a shared, noisy machine.
+    """
+
+    def __init__(self, physics) -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self._model = physics.model.ptr
+        self._data = mujoco.MjData(self._model)
+        self.steps = 0
+        self.seconds = 0.0
+
+    def burst(self, physics, n: int = 400) -> None:
+        """Copy the current state and time ``n`` raw steps from it."""
+        mj = self._mujoco
+        self._data.qpos[:] = physics.data.qpos
+        self._data.qvel[:] = physics.data.qvel
+        self._data.ctrl[:] = physics.data.ctrl
+        self._data.mocap_pos[:] = physics.data.mocap_pos
+        mj.mj_forward(self._model, self._data)
+        t0 = time.perf_counter()
+        mj.mj_step(self._model, self._data, n)
+        self.seconds += time.perf_counter() - t0
+        self.steps += n
+
+    @property
+    def rate(self) -> float:
+        """Raw steps per second over all bursts."""
+        return self.steps / self.seconds if self.seconds else float("nan")
 
 
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
@@ -64,6 +85,8 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     t0 = time.perf_counter()
     physics_steps = 0
     loop_s = 0.0  # wall time inside the walker and env.step only: the measurements below are not counted
+    raw = RawStepRate(physics)
+    last_step = -1
     while walker.steps_taken < 2 * strides and physics.data.time < max_sim_s:
         walker.goal = goal_fn(physics, walker)
         t_tick = time.perf_counter()
@@ -71,6 +94,9 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
         loop_s += time.perf_counter() - t_tick
         physics_steps += n_sub
         ticks += 1
+        if walker.steps_taken != last_step:  # once per step: a raw-rate burst under the same load
+            last_step = walker.steps_taken
+            raw.burst(physics)
         # Measurements: cart-table ZMP of eq. (3) against the support polygon, attitude, path, touches.
         vel = physics.center_of_mass_velocity()
         com = physics.center_of_mass()
@@ -118,7 +144,7 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
         "mean_abs_roll_deg": math.degrees(roll_sum / max(ticks, 1)),
         "wall_s": wall,
         "physics_steps_per_s": physics_steps / loop_s,
-        "raw_mj_steps_per_s": raw_mj_step_rate(physics),
+        "raw_mj_steps_per_s": raw.rate,
     }
 
 

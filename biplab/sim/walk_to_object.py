@@ -61,16 +61,19 @@ def get_model_and_assets(variant: str = "10dof") -> tuple[str, dict]:
 class Physics(mujoco.Physics):
     """Physics with named accessors for the biped, its feet and the arena objects."""
 
+    def _reload_from_data(self, data) -> None:
+        super()._reload_from_data(data)
+        self._biplab_idx = None  # the model may have changed: rebuild the index cache on first use
+
     # Cached index arrays (ints into raw data arrays) keep per-tick accessors cheap.
     def _indices(self):
-        cache = getattr(self, "_biplab_idx", None)
-        if cache is None or cache["model_ptr"] != self.model.ptr:
+        cache = self._biplab_idx
+        if cache is None:
             m = self.model
             jid = [j for j in range(m.njnt) if m.jnt_type[j] == 3]  # the actuated hinges, MJCF order
             foot_body = [m.name2id(f"{leg}_foot", "body") for leg in body.LEGS]
             robot_geoms = {i for i in range(m.ngeom) if m.geom_bodyid[i] in self._robot_bodies()}
             cache = {
-                "model_ptr": self.model.ptr,
                 "joint_names": tuple(m.id2name(j, "joint") for j in jid),
                 "qpos": np.array([m.jnt_qposadr[j] for j in jid]),
                 "qvel": np.array([m.jnt_dofadr[j] for j in jid]),
@@ -218,27 +221,27 @@ class Physics(mujoco.Physics):
 
     def non_foot_floor_contact(self) -> bool:
         """Return True when any robot geom other than a foot touches the floor."""
-        idx = self._indices()
-        ncon = self.data.ncon
-        if ncon == 0:
+        data = self.data.ptr
+        if data.ncon == 0:
             return False
-        g1, g2 = self.data.contact.geom1[:ncon], self.data.contact.geom2[:ncon]
-        floor = idx["floor"]
-        other = np.where(g1 == floor, g2, np.where(g2 == floor, g1, -1))
-        other = other[other >= 0]
-        return bool(idx["non_foot_mask"][other].any())
+        idx = self._indices()
+        floor, non_foot = idx["floor"], idx["non_foot_mask"]
+        for a, b in data.contact.geom[:data.ncon].tolist():  # a handful of contacts: a plain loop is cheapest
+            if (a == floor and non_foot[b]) or (b == floor and non_foot[a]):
+                return True
+        return False
 
     def touching(self, label: str) -> bool:
         """Return True when any robot geom touches the object ``label``."""
-        idx = self._indices()
-        ncon = self.data.ncon
-        if ncon == 0:
+        data = self.data.ptr
+        if data.ncon == 0:
             return False
+        robot = self._indices()["robot_geom_mask"]
         gid = self.model.name2id(label, "geom")
-        g1, g2 = self.data.contact.geom1[:ncon], self.data.contact.geom2[:ncon]
-        other = np.where(g1 == gid, g2, np.where(g2 == gid, g1, -1))
-        other = other[other >= 0]
-        return bool(idx["robot_geom_mask"][other].any())
+        for a, b in data.contact.geom[:data.ncon].tolist():
+            if (a == gid and robot[b]) or (b == gid and robot[a]):
+                return True
+        return False
 
     def fell(self) -> bool:
         """Return True on a fall: a non-foot geom on the floor, or the torso below ``FALL_HEIGHT``."""

@@ -30,7 +30,7 @@ class WalkerConfig:
     controllers: controllers.ControllerConfig = controllers.ControllerConfig()
     stop_distance_m: float = STOP_DISTANCE_M
     settle_s: float = 0.8  # blend from the start pose into the walking posture
-    stand_s: float = 0.5  # length of one standing plan
+    stand_s: float = 1.0  # length of one standing plan
     turn_in_place_deg: float = 30.0  # goals further off the heading than this are faced before walking
     horizon_steps: int = 3  # steps of ZMP preview
     com_from_sensors: bool = True  # start each plan from the measured CoM (else from the last plan's end)
@@ -126,6 +126,10 @@ class Walker:
             return (self._closing(feet), True) if not self._closed else ([], True)
         steps, leg, feet_h, length_prev = [], self._swing, dict(feet), self._length
         for _ in range(cfg.horizon_steps):
+            if remaining <= 0.03 and abs(bearing) <= math.radians(10.0):
+                stance = feet_h[gait._other(leg)]  # the preview ends with the closing step, then standing
+                steps.append((leg, self.pg.foothold(stance, leg, stance.yaw, 0.0)))
+                break
             turn_max = math.radians(g.max_turn_per_step_deg)
             turn = max(-turn_max, min(turn_max, bearing))
             in_place = abs(bearing) > math.radians(cfg.turn_in_place_deg) or remaining <= 0.03
