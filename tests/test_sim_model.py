@@ -151,3 +151,14 @@ class WalkToObject12Conformance(test_utils.EnvironmentTestMixin, absltest.TestCa
 
     def make_object_under_test(self):
         return sim.load(seed=0, variant="12dof")
+
+
+def test_start_pose_option_is_checked_against_the_ranges():
+    env = sim.load(seed=0, start_pose={"left_knee_pitch": 30.0, "right_knee_pitch": -30.0})
+    env.reset()
+    assert env.physics.joint_angles()["left_knee_pitch"] == pytest.approx(30.0)
+    with pytest.raises(ValueError, match="start_pose: left_knee_pitch = -25"):
+        sim.load(start_pose={"left_knee_pitch": -25.0})  # Table 2 knee is 0..100 on the left leg
+    with pytest.raises(ValueError, match="start_pose: unknown joint 'left_elbow'"):
+        sim.load(start_pose={"left_elbow": 3.0})
+    sim.load(start_pose={"left_knee_pitch": -25.0}, knee_range="text")  # the text's -45..45 admits it

@@ -76,6 +76,22 @@ def joint_ranges(knee_range: str = "table2", variant: str = "10dof") -> dict[str
     return {name: ranges[name] for name in joint_names(variant)}
 
 
+def check_angles(angles: dict[str, float], what: str, knee_range: str = "table2",
+                 variant: str = "10dof") -> dict[str, float]:
+    """Return ``angles`` (deg by joint name) after checking each is a known joint inside its Table 2 range.
+
+    Raises ValueError naming ``what`` and the offending joint.
+    """
+    ranges = joint_ranges(knee_range, variant)
+    for name, value in angles.items():
+        if name not in ranges:
+            raise ValueError(f"{what}: unknown joint {name!r}; known: {', '.join(ranges)}")
+        lo, hi = ranges[name]
+        if not lo <= float(value) <= hi:
+            raise ValueError(f"{what}: {name} = {value} deg is outside its range [{lo:g}, {hi:g}]")
+    return {name: float(value) for name, value in angles.items()}
+
+
 def mirror(left_values: dict[str, float]) -> dict[str, float]:
     """Return the right-leg reading of the mirror image of a left-leg pose given by DOF name."""
     return {dof: -value for dof, value in left_values.items()}

@@ -73,7 +73,7 @@ class ControllerConfig:
     damping: bool = True
     zmp_compensator: bool = False
     pelvis_swing: bool = False
-    landing_orientation: bool = False
+    landing_orientation: bool = True
     landing_timing: bool = True
     damping_roll_s: float = -0.05  # k_d of eq. (2): lateral ankle (10-DOF: stance hip) roll per tilt-rate error, s
     damping_pitch_s: float = 0.0  # k_d of eq. (2): stance ankle pitch per forward pitch rate, s

@@ -64,6 +64,7 @@ class Physics(mujoco.Physics):
     def _reload_from_data(self, data) -> None:
         super()._reload_from_data(data)
         self._biplab_idx = None  # the model may have changed: rebuild the index cache on first use
+        self._raw = data.ptr  # the raw mujoco.MjData: per-tick accessors skip dm_control's attribute wrappers
 
     # Cached index arrays (ints into raw data arrays) keep per-tick accessors cheap.
     def _indices(self):
@@ -108,7 +109,7 @@ class Physics(mujoco.Physics):
 
     def joint_angle_array(self) -> np.ndarray:
         """Return the joint angles in degrees (paper convention, ``joint_names()`` order)."""
-        return np.degrees(self.data.qpos[self._indices()["qpos"]])
+        return np.degrees(self._raw.qpos[self._indices()["qpos"]])
 
     def joint_angles(self) -> dict[str, float]:
         """Return the joint angles in degrees by joint name (paper convention)."""
@@ -116,29 +117,29 @@ class Physics(mujoco.Physics):
 
     def joint_velocity_array(self) -> np.ndarray:
         """Return the joint velocities in deg/s."""
-        return np.degrees(self.data.qvel[self._indices()["qvel"]])
+        return np.degrees(self._raw.qvel[self._indices()["qvel"]])
 
     # --- torso ----------------------------------------------------------------------------------------------
     def torso_position(self) -> np.ndarray:
         """Return the torso frame origin (the hip line's midpoint) in world coordinates (m)."""
-        return self.data.xpos[self._indices()["torso"]].copy()
+        return self._raw.xpos[self._indices()["torso"]].copy()
 
     def torso_quaternion(self) -> np.ndarray:
         """Return the torso orientation as a unit quaternion (w, x, y, z)."""
-        return self.data.xquat[self._indices()["torso"]].copy()
+        return self._raw.xquat[self._indices()["torso"]].copy()
 
     def torso_rotation(self) -> np.ndarray:
         """Return the torso rotation matrix (3, 3), columns the torso axes in world coordinates."""
-        return self.data.xmat[self._indices()["torso"]].reshape(3, 3).copy()
+        return self._raw.xmat[self._indices()["torso"]].reshape(3, 3).copy()
 
     def torso_yaw(self) -> float:
         """Return the heading of the torso's x axis in the floor plane (rad)."""
-        xm = self.data.xmat[self._indices()["torso"]]
+        xm = self._raw.xmat[self._indices()["torso"]]
         return math.atan2(xm[3], xm[0])
 
     def torso_pitch_roll(self) -> tuple[float, float]:
         """Return the torso's forward pitch and its lateral tilt toward its left (rad), heading removed."""
-        xm = self.data.xmat[self._indices()["torso"]]
+        xm = self._raw.xmat[self._indices()["torso"]]
         yaw = math.atan2(xm[3], xm[0])
         c, s = math.cos(yaw), math.sin(yaw)
         up_fwd = xm[2] * c + xm[5] * s  # torso z axis along the heading
@@ -147,30 +148,30 @@ class Physics(mujoco.Physics):
 
     def torso_height(self) -> float:
         """Return the height of the torso origin (hip line) above the floor (m)."""
-        return float(self.data.xpos[self._indices()["torso"], 2])
+        return float(self._raw.xpos[self._indices()["torso"], 2])
 
     def gyro(self) -> np.ndarray:
         """Return the torso IMU's angular velocity in its own frame (rad/s)."""
-        return self.data.sensordata[self._indices()["gyro"]].copy()
+        return self._raw.sensordata[self._indices()["gyro"]].copy()
 
     def accelerometer(self) -> np.ndarray:
         """Return the torso IMU's specific force in its own frame (m/s^2)."""
-        return self.data.sensordata[self._indices()["accel"]].copy()
+        return self._raw.sensordata[self._indices()["accel"]].copy()
 
     def foot_touch(self) -> np.ndarray:
         """Return the eight sole load-cell readings (N): left then right, toe_out, toe_in, heel_out, heel_in."""
-        return self.data.sensordata[self._indices()["touch"]].copy()
+        return self._raw.sensordata[self._indices()["touch"]].copy()
 
     # --- whole body -----------------------------------------------------------------------------------------
     def center_of_mass(self) -> np.ndarray:
         """Return the robot's centre of mass (m)."""
-        return self.data.subtree_com[self._indices()["torso"]].copy()
+        return self._raw.subtree_com[self._indices()["torso"]].copy()
 
     def center_of_mass_velocity(self) -> np.ndarray:
         """Return the robot's centre-of-mass velocity (m/s), from the free joint's linear momentum."""
         idx = self._indices()["torso"]
         mj.mj_subtreeVel(self.model.ptr, self.data.ptr)  # fills subtree_linvel; cheap, and needs no sensor
-        return self.data.subtree_linvel[idx].copy()
+        return self._raw.subtree_linvel[idx].copy()
 
     # --- contacts -------------------------------------------------------------------------------------------
     def foot_contacts(self) -> list[tuple[str, np.ndarray, float]]:
@@ -215,8 +216,8 @@ class Physics(mujoco.Physics):
         idx = self._indices()
         out = {}
         for leg, b in zip(body.LEGS, idx["foot_body"]):
-            xm = self.data.xmat[b]
-            out[leg] = (self.data.xpos[b].copy(), math.atan2(xm[3], xm[0]))
+            xm = self._raw.xmat[b]
+            out[leg] = (self._raw.xpos[b].copy(), math.atan2(xm[3], xm[0]))
         return out
 
     def non_foot_floor_contact(self) -> bool:
@@ -251,14 +252,14 @@ class Physics(mujoco.Physics):
     def object_positions(self) -> dict[str, np.ndarray]:
         """Return each object's centre in world coordinates (m), by label."""
         idx = self._indices()
-        return {label: self.data.mocap_pos[mid].copy() for label, mid in zip(OBJECT_LABELS, idx["mocap"])}
+        return {label: self._raw.mocap_pos[mid].copy() for label, mid in zip(OBJECT_LABELS, idx["mocap"])}
 
     def set_object_position(self, label: str, xy: tuple[float, float]) -> None:
         """Move object ``label`` (a kinematic prop, not the robot) to floor position ``xy``."""
         idx = self._indices()
         mid = idx["mocap"][OBJECT_LABELS.index(label)]
         half_height = _object_half_height(self, label)
-        self.data.mocap_pos[mid] = (xy[0], xy[1], half_height)
+        self._raw.mocap_pos[mid] = (xy[0], xy[1], half_height)
 
     def target_label(self) -> str:
         """Return the label of the current target object."""
@@ -272,11 +273,11 @@ class Physics(mujoco.Physics):
 
     def target_position(self) -> np.ndarray:
         """Return the target object's centre in world coordinates (m)."""
-        return self.data.mocap_pos[self._indices()["mocap"][int(self.data.userdata[0])]].copy()
+        return self._raw.mocap_pos[self._indices()["mocap"][int(self.data.userdata[0])]].copy()
 
     def distance_to_target(self) -> float:
         """Return the floor distance from the torso's projection to the target's centre (m)."""
-        delta = self.target_position()[:2] - self.data.xpos[self._indices()["torso"], :2]
+        delta = self.target_position()[:2] - self._raw.xpos[self._indices()["torso"], :2]
         return math.hypot(delta[0], delta[1])
 
 
@@ -298,11 +299,14 @@ class WalkToObject(base.Task):
 
     def __init__(self, random=None, variant: str = "10dof", knee_range: str = "table2", target: str | None = None,
                  target_distance_m: tuple[float, float] = (2.0, 4.0), target_bearing_deg: float = 45.0,
-                 randomize_lighting: bool = False) -> None:
+                 randomize_lighting: bool = False, start_pose: dict[str, float] | None = None) -> None:
         """Configure the task; ``random`` is a seed or ``numpy.random.RandomState`` (dm_control's convention)."""
         self._ranges = body.joint_ranges(knee_range, variant)  # validates knee_range and variant
         self.variant = variant
         self._joints = body.joint_names(variant)
+        # The paper's start pose by default; a caller may override joints (deg), each checked against Table 2.
+        self._start = dict(body.start_pose(variant), **body.check_angles(start_pose or {}, "start_pose", knee_range,
+                                                                         variant))
         if target is not None and target not in OBJECT_LABELS:
             raise ValueError(f"target must be one of {OBJECT_LABELS} or None, got {target!r}")
         lo, hi = target_distance_m
@@ -325,13 +329,14 @@ class WalkToObject(base.Task):
         if physics.joint_names() != self._joints:
             raise ValueError(f"the physics has joints {physics.joint_names()}, the task expects variant "
                              f"{self.variant!r}")
-        start = body.start_pose(self.variant)
+        start = self._start
         for name, deg in start.items():
             physics.named.data.qpos[name] = math.radians(deg)
         physics.data.qvel[:] = 0.0
-        # Sole tilt = hip - knee + ankle + foot mount; in the start pose it is 0, so the torso stands upright.
-        left = body.START_POSE_LEFT
-        lean = math.radians(left["hip_pitch"] - left["knee_pitch"] + left["ankle_pitch"] + body.FOOT_MOUNT_DEG)
+        # Sole tilt = hip - knee + ankle + foot mount (left leg); the paper's start pose makes it 0, so the torso
+        # stands upright; another start pose leans the free torso so that the left sole lies flat.
+        lean = math.radians(start["left_hip_pitch"] - start["left_knee_pitch"] + start["left_ankle_pitch"]
+                            + body.FOOT_MOUNT_DEG)
         physics.named.data.qpos["root"][3:7] = [math.cos(lean / 2), 0.0, math.sin(lean / 2), 0.0]
         physics.named.data.qpos["root"][:3] = [0.0, 0.0, 1.0]
         physics.forward()
