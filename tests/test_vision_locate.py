@@ -106,3 +106,19 @@ def test_vision_core_never_imports_the_simulator():
                 assert name.split(".")[0] in {"__future__", "dataclasses", "math", "typing", "numpy", "cv2",
                                               "biplab"}, f"{path.name} imports {name}"
                 assert not name.startswith("biplab.") or name.startswith("biplab.vision"), f"{path.name}: {name}"
+
+
+def test_window_search_gives_the_same_detections_as_the_whole_frame():
+    """locate works inside the coloured pixels' window; the full-frame pass must find exactly the same."""
+    import biplab.sim as sim
+    from biplab.sim import camera as sim_camera
+    from biplab.vision import detect
+
+    env = sim.load(seed=9)
+    env.reset()
+    rgb, cam = sim_camera.render(env.physics, 320, 240)
+    windowed = detect.locate(rgb, cam)
+    whole = detect._locate_window(rgb, cam, "ground")
+    assert windowed and [(d.label, d.bbox) for d in windowed] == [(d.label, d.bbox) for d in whole]
+    for a, b in zip(windowed, whole):
+        assert a.position_world == pytest.approx(b.position_world, abs=1e-9)

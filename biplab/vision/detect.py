@@ -85,13 +85,23 @@ def validate(rgb, camera) -> None:
 
 
 def colour_masks(hsv: np.ndarray) -> dict[str, np.ndarray]:
-    """Return a uint8 mask (0/255) per object colour of an HSV (OpenCV ranges) image."""
-    out = {}
+    """Return a uint8 mask (0/255) per object colour of an HSV (OpenCV ranges) image.
+
+    Saturation and value are thresholded once over the whole image; hue is split only inside the bounding box of
+    the saturated pixels, which in this arena is a small part of the frame.
+    """
+    coloured = cv2.inRange(hsv, (0, SATURATION_MIN, VALUE_MIN), (180, 255, 255))
+    x, y, w, h = cv2.boundingRect(coloured)
+    out = {colour: np.zeros(hsv.shape[:2], np.uint8) for colour in HUE_RANGES}
+    if w == 0 or h == 0:
+        return out
+    hue = hsv[y:y + h, x:x + w, 0]
+    keep = coloured[y:y + h, x:x + w]
     for colour, ranges in HUE_RANGES.items():
-        mask = np.zeros(hsv.shape[:2], np.uint8)
-        for lo, hi in ranges:
-            mask |= cv2.inRange(hsv, (lo, SATURATION_MIN, VALUE_MIN), (hi, 255, 255))
-        out[colour] = mask
+        mask = cv2.inRange(hue, ranges[0][0], ranges[0][1])
+        for lo, hi in ranges[1:]:
+            mask |= cv2.inRange(hue, lo, hi)
+        out[colour][y:y + h, x:x + w] = mask & keep
     return out
 
 
@@ -168,11 +178,61 @@ def _components(masks: dict[str, np.ndarray]):
             yield colour, blob, (ox, oy), Blob(float(cents_i[0]), float(cents_i[1]), x, y, x1, y1, area, trusted)
 
 
+ROI_STRIDE = 4  # px: the coarse grid on which coloured pixels are first looked for
+ROI_MARGIN = 12  # px around the coarse box: more than a grid cell plus every neighbourhood _components inspects
+
+
+class _Crop:
+    """The camera model of a window (x0, y0, width, height) of the image: the same pinhole, shifted centre."""
+
+    def __init__(self, camera: CameraLike, x0: int, y0: int, width: int, height: int) -> None:
+        self._camera, self.x0, self.y0 = camera, x0, y0
+        self.fx, self.fy = camera.fx, camera.fy
+        self.cx, self.cy = camera.cx - x0, camera.cy - y0
+        self.width, self.height = width, height
+        self.position, self.rotation = camera.position, camera.rotation
+
+    def ray(self, u: float, v: float) -> np.ndarray:
+        """Return the world direction of the ray through crop pixel (u, v)."""
+        return self._camera.ray(u + self.x0, v + self.y0)
+
+    def project(self, points_world: np.ndarray) -> np.ndarray:
+        """Return crop pixel coordinates (u right, v down) and depth along the view axis, (N, 3)."""
+        rel = np.atleast_2d(np.asarray(points_world, dtype=float)) - np.asarray(self.position, dtype=float)
+        cam = rel @ np.asarray(self.rotation, dtype=float)  # world -> camera frame (MuJoCo: looks along -z)
+        depth = -cam[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = self.cx + self.fx * cam[:, 0] / depth
+            v = self.cy - self.fy * cam[:, 1] / depth
+        return np.column_stack([u, v, depth])
+
+
 def locate(rgb: np.ndarray, camera: CameraLike, method: str = "ground") -> list[Detection]:
-    """Return the arena objects found in ``rgb`` (HxWx3 uint8 RGB) seen by ``camera``, best score first."""
+    """Return the arena objects found in ``rgb`` (HxWx3 uint8 RGB) seen by ``camera``, best score first.
+
+    Coloured pixels are first found on a coarse grid (every ``ROI_STRIDE``-th pixel); the full-resolution work then
+    runs only inside their bounding box plus ``ROI_MARGIN``. Every blob of at least ROI_STRIDE x ROI_STRIDE pixels
+    has a grid sample, and the margin keeps every blob away from the window's edges unless it touches the image's.
+    """
     validate(rgb, camera)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    coarse = cv2.cvtColor(np.ascontiguousarray(rgb[::ROI_STRIDE, ::ROI_STRIDE]), cv2.COLOR_RGB2HSV)
+    x, y, w, h = cv2.boundingRect(cv2.inRange(coarse, (0, SATURATION_MIN, VALUE_MIN), (180, 255, 255)))
+    if w == 0 or h == 0:
+        return []
+    height, width = rgb.shape[:2]
+    x0, y0 = max(x * ROI_STRIDE - ROI_MARGIN, 0), max(y * ROI_STRIDE - ROI_MARGIN, 0)
+    x1 = min((x + w) * ROI_STRIDE + ROI_MARGIN, width)
+    y1 = min((y + h) * ROI_STRIDE + ROI_MARGIN, height)
+    crop = _Crop(camera, x0, y0, x1 - x0, y1 - y0)
+    found = _locate_window(np.ascontiguousarray(rgb[y0:y1, x0:x1]), crop, method)
+    return [dataclasses.replace(d, bbox=(d.bbox[0] + x0, d.bbox[1] + y0, d.bbox[2] + x0, d.bbox[3] + y0))
+            for d in found]
+
+
+def _locate_window(rgb: np.ndarray, camera, method: str) -> list[Detection]:
+    """``locate`` on an image window whose camera model is ``camera`` (already validated)."""
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     value = hsv[:, :, 2]
     out = []
