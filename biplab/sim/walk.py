@@ -126,6 +126,8 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
                 stop_distances.append(dist)
                 reached += dist <= REACH_M
                 task.move_target(physics, physics.torso_yaw(), tuple(physics.torso_position()[:2]))
+                if hasattr(goal_fn, "reset"):
+                    goal_fn.reset()  # a goal estimator must look for the moved object again
                 standing_ticks = 0
         was_standing = walker.standing
     del was_standing
@@ -159,6 +161,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--controllers", default=None, metavar="NAMES",
                         help="comma-separated online controllers to switch on (default: the config's defaults; "
                              f"'none' for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
+    parser.add_argument("--vision", action="store_true",
+                        help="heading and stopping distance from the torso camera (biplab.vision.locate at 5 Hz) "
+                             "instead of ground truth")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     try:
@@ -166,7 +171,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.controllers is not None:
             names = [] if args.controllers.strip() == "none" else [n.strip() for n in args.controllers.split(",")]
             config = dataclasses.replace(config, controllers=controllers.ControllerConfig.only(*names))
-        result = run(args.strides, args.seed, config=config, variant=args.variant)
+        goal_fn = None
+        if args.vision:  # the command line composes sim with vision; the sim library never imports vision
+            from biplab.experiment.vision_goal import VisionGoal
+
+            goal_fn = VisionGoal()
+        result = run(args.strides, args.seed, config=config, variant=args.variant, goal_fn=goal_fn)
+        if goal_fn is not None:
+            result["vision_frames"] = goal_fn.frames
     except ValueError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return cli.USAGE_ERROR

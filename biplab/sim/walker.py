@@ -52,6 +52,7 @@ class Walker:
         self.variant = variant
         self.pg = gait.PatternGenerator(config.gait, control_dt, variant)
         self.goal: np.ndarray | None = None
+        self.search = False  # with no goal: turn in place (looking for one) instead of standing
         self.steps_taken = 0
         self.plan: gait.StepPlan | None = None
 
@@ -115,6 +116,10 @@ class Walker:
         first is the closing step that brings the feet side by side."""
         cfg, g = self.config, self.config.gait
         heading = gait._mean_yaw(feet)
+        if self.goal is None and self.search:  # turn in place, to the left, until a goal appears
+            stance = feet[gait._other(self._swing)]
+            turn = math.radians(g.max_turn_per_step_deg)
+            return [(self._swing, self.pg.foothold(stance, self._swing, gait._wrap(heading + turn), 0.0))], False
         if self.goal is None:
             return (self._closing(feet), True) if not self._closed else ([], True)
         pos = physics.torso_position()[:2]

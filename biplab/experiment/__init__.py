@@ -1,0 +1,1 @@
+"""Where sim, vision and rl meet: the vision-guided goal and (issue 4) the experiment loop."""

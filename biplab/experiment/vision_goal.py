@@ -1,0 +1,57 @@
+"""The walker's goal from the torso camera: render at a fixed rate, locate the target by label, remember it.
+
+Frames are rendered every ``1 / rate_hz`` s of simulated time (5 Hz by default), not every physics step. The target's
+world position is the median of its last few detections; it is remembered when the object leaves the view (it does
+on the final approach: the camera looks 15 deg down and sees the floor from about 1.2 m ahead). Until the target
+has been seen, the walker is asked to search by turning in place.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+
+from biplab.sim import camera as sim_camera
+from biplab.vision import locate
+
+DEFAULT_RATE_HZ = 5.0
+DEFAULT_WIDTH, DEFAULT_HEIGHT = 320, 240
+
+
+class VisionGoal:
+    """Callable ``(physics, walker) -> goal xy or None`` for ``biplab.sim.walk.run``."""
+
+    def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
+                 memory: int = 3) -> None:
+        if not rate_hz > 0:
+            raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
+        sim_camera.check_resolution(width, height)
+        self.period_s = 1.0 / rate_hz
+        self.width, self.height = width, height
+        self._recent: collections.deque = collections.deque(maxlen=memory)
+        self._next_frame_s = 0.0
+        self.frames = 0
+        self.detections: list = []  # (sim time, Detection) of the target, for inspection
+
+    def reset(self) -> None:
+        """Forget the target's position (it has been moved)."""
+        self._recent.clear()
+        self._next_frame_s = 0.0
+
+    def __call__(self, physics, walker) -> np.ndarray | None:
+        now = physics.data.time
+        if now >= self._next_frame_s:
+            self._next_frame_s = now + self.period_s
+            rgb, cam = sim_camera.render(physics, self.width, self.height)
+            self.frames += 1
+            label = physics.target_label()  # the robot knows what it looks for, not where it is
+            seen = [d for d in locate(rgb, cam) if d.label == label]
+            if seen:
+                self._recent.append(seen[0].position_world[:2])
+                self.detections.append((now, seen[0]))
+        if not self._recent:
+            walker.search = True
+            return None
+        walker.search = False
+        return np.median(np.array(self._recent), axis=0)

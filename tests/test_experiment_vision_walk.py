@@ -1,0 +1,34 @@
+"""The vision-guided walk: the goal comes from the torso camera at a fixed rate, and the robot reaches it."""
+
+import numpy as np
+
+from biplab.experiment.vision_goal import VisionGoal
+from biplab.sim import walk
+
+
+class CheckedVisionGoal(VisionGoal):
+    """Records, beside each goal estimate, where the simulator really has the target (for the test only)."""
+
+    def __init__(self):
+        super().__init__()
+        self.pairs = []
+
+    def __call__(self, physics, walker):
+        goal = super().__call__(physics, walker)
+        if goal is not None:
+            self.pairs.append((goal, physics.target_position()[:2]))
+        return goal
+
+
+def test_short_vision_guided_walk_reaches_the_target_without_falling_or_touching():
+    goal = CheckedVisionGoal()
+    result = walk.run(9, seed=8, goal_fn=goal)  # seed 8: the green cylinder 2.0 m away, 23 deg right
+    assert result["falls"] == 0 and result["target_touches"] == 0
+    assert result["targets_reached"] >= 1 and result["stop_distance_max_m"] <= 0.5
+    # Rendered at 5 Hz of simulated time, not every physics step (18 steps of 0.8 s plus standing and settling).
+    sim_s = goal.frames / 5.0
+    assert 14.0 <= sim_s <= 25.0
+    # Every goal the walker followed lay within 10 cm of the true target (the target only moves while the robot
+    # stands, and the estimate is forgotten then).
+    errors = [np.hypot(*(g - t)) for g, t in goal.pairs]
+    assert errors and max(errors) < 0.1
