@@ -33,6 +33,7 @@ class VisionGoal:
         self._next_frame_s = 0.0
         self.frames = 0
         self.detections: list = []  # (sim time, Detection) of the target, for inspection
+        self.last_frame: list = []  # every Detection of the latest frame (all labels)
 
     def reset(self) -> None:
         """Forget the target's position (it has been moved)."""
@@ -46,7 +47,8 @@ class VisionGoal:
             rgb, cam = sim_camera.render(physics, self.width, self.height)
             self.frames += 1
             label = physics.target_label()  # the robot knows what it looks for, not where it is
-            seen = [d for d in locate(rgb, cam) if d.label == label]
+            self.last_frame = locate(rgb, cam)
+            seen = [d for d in self.last_frame if d.label == label]
             if seen:
                 self._recent.append(seen[0].position_world[:2])
                 self.detections.append((now, seen[0]))

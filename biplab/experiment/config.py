@@ -1,0 +1,117 @@
+"""The experiment's configuration: one frozen, validated dataclass, loadable from TOML.
+
+Defaults reproduce the paper's protocol: sessions of 25, 50, 75 and 100 strides, each learning from a zero Q
+table and then executing as many strides with the learnt lookup table, hip before knee before ankle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from typing import Any, Mapping
+
+from biplab.rl import AgentConfig, validate_joint_order
+from biplab.rl.config import ALGORITHM_NAMES, REWARD_FORMS
+from biplab.sim import body
+
+PAPER_STRIDES = (25, 50, 75, 100)
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentConfig:
+    """What one run of ``python -m biplab.record`` does (angles in degrees, times in seconds)."""
+
+    strides: tuple[int, ...] = PAPER_STRIDES  # one session per stride count
+    seed: int = 0  # root seed: every random stream is spawned from it
+    # biplab.rl algorithm name. paper_decay is the paper's forgetting mechanism read literally (Q <- epsilon * Q
+    # between episodes, epsilon-greedy within); paper_threshold (exploit when u < epsilon * decay) commits to its
+    # first tried actions from zero Q tables and rarely reaches the hip's goal (see README).
+    algorithm: str = "paper_decay"
+    joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
+    epsilon: float = 0.9
+    epsilon_decay: float = 0.95
+    gamma: float = 0.9  # the paper's lambda/gamma
+    learning_rate: float = 0.5  # alpha of eq. (6)
+    reward_alpha: float = 0.1  # alpha of eq. (5), per degree
+    reward_form: str = "abs"  # "abs" (default) or "signed" (the literal eq. 5)
+    bin_width_deg: float = 2.0  # state discretisation of a joint angle
+    max_step_deg: float = 8.0  # largest increment of a joint's reference over its angle per 10 ms tick
+    goal_tolerance_deg: float = 2.0  # |goal - angle| at or below this reaches the goal
+    vision: bool = True  # walk toward the object located by the torso camera (else ground truth)
+    vision_rate_hz: float = 2.0  # torso-camera frames per simulated second
+    variant: str = "12dof"  # the walking body (see README: the 10-DOF body cannot balance on one foot)
+
+    def __post_init__(self) -> None:
+        strides = tuple(self.strides)
+        if not strides:
+            raise ValueError("strides: at least one stride count is needed")
+        for n in strides:
+            if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
+                raise ValueError(f"strides: every stride count must be a positive integer, got {n!r}")
+        if len(set(strides)) != len(strides):
+            raise ValueError(f"strides: stride counts must be distinct, got {strides!r}")
+        object.__setattr__(self, "strides", strides)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if self.algorithm not in ALGORITHM_NAMES:
+            raise ValueError(f"algorithm: unknown {self.algorithm!r}; known: {', '.join(ALGORITHM_NAMES)}")
+        if self.reward_form not in REWARD_FORMS:
+            raise ValueError(f"reward_form: unknown {self.reward_form!r}; known: {', '.join(REWARD_FORMS)}")
+        object.__setattr__(self, "joint_order", validate_joint_order(self.joint_order))
+        for name in ("epsilon", "epsilon_decay", "gamma"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must lie in [0, 1], got {value!r}")
+        for name in ("learning_rate", "reward_alpha", "bin_width_deg", "max_step_deg", "vision_rate_hz",
+                     "goal_tolerance_deg"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be positive, got {value!r}")
+        body.check_variant(self.variant)
+        self.agent_config("left", "hip", control_dt=0.01)  # the agents' own checks (e.g. gamma < 1)
+
+    def agent_config(self, leg: str, joint: str, control_dt: float) -> AgentConfig:
+        """Return the agent config of one joint.
+
+        The agent's angle is measured from the episode's goal (see ``biplab.experiment.loop``), so its state space
+        spans minus to plus the width of the joint's Table 2 range, and its goal is 0.
+        """
+        lo, hi = body.joint_ranges(variant=self.variant)[f"{leg}_{body.RL_DOF[joint]}"]
+        span = hi - lo
+        return AgentConfig(algorithm=self.algorithm, lo_deg=-span, hi_deg=span, bin_width_deg=self.bin_width_deg,
+                           max_step_deg=self.max_step_deg, epsilon=self.epsilon, epsilon_decay=self.epsilon_decay,
+                           learning_rate=self.learning_rate, gamma=self.gamma, reward_alpha=self.reward_alpha,
+                           reward_form=self.reward_form, goal_tolerance_deg=self.goal_tolerance_deg,
+                           dt_s=control_dt)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return a JSON-ready dict of every field."""
+        out = dataclasses.asdict(self)
+        out["strides"], out["joint_order"] = list(self.strides), list(self.joint_order)
+        return out
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], **overrides) -> "ExperimentConfig":
+        """Build from a mapping (e.g. a TOML table) plus overrides; unknown keys raise ValueError naming them."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"config: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        merged = {**dict(data), **{k: v for k, v in overrides.items() if v is not None}}
+        for key in ("strides", "joint_order"):
+            if key in merged and isinstance(merged[key], list):
+                merged[key] = tuple(merged[key])
+        return cls(**merged)
+
+    @classmethod
+    def from_toml(cls, path, **overrides) -> "ExperimentConfig":
+        """Load a TOML file (top-level keys are the fields); unreadable or invalid files raise ValueError."""
+        try:
+            with open(path, "rb") as f:
+                data = tomllib.load(f)
+        except OSError as exc:
+            raise ValueError(f"config file {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+        return cls.from_mapping(data, **overrides)
