@@ -30,7 +30,7 @@ class ExperimentConfig:
     algorithm: str = "paper_decay"
     joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
     epsilon: float = 0.9
-    epsilon_decay: float = 0.95
+    epsilon_decay: float = 0.99  # per learning episode: slow enough that 25 strides still explore
     gamma: float = 0.9  # the paper's lambda/gamma
     learning_rate: float = 0.5  # alpha of eq. (6)
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree

@@ -287,19 +287,23 @@ def run(config: ExperimentConfig, sink, run_id: str, progress=None) -> list[dict
     for n, seq in zip(config.strides, root.spawn(len(config.strides))):
         session = Session(config, n, seq, run_id, sink, counters)
         iterations = {phase: {} for phase in PHASES}
+        wall = {}
         for phase in PHASES:
+            t0 = time.perf_counter()
             for stride in range(1, n + 1):
                 session.run_stride(phase, stride)
                 for row in session.last_episodes:
                     iterations[phase].setdefault(row["joint"], []).append(row["iterations"])
                 if progress is not None:
                     progress(n, phase, stride)
+            wall[phase] = (time.perf_counter() - t0) / n
             if phase == "learn":
                 sink.write_lookup(run_id, session.lookup_rows())
         for joint in config.joint_order:
             learn, execute = iterations["learn"].get(joint, []), iterations["execute"].get(joint, [])
             summary.append(dict(n_strides=n, joint=joint, learn_first=float(np.mean(learn[:10])),
                                 learn_last=float(np.mean(learn[-10:])), execute_median=float(np.median(execute)),
-                                falls=session.falls, objects_reached=session.reached))
+                                falls=session.falls, objects_reached=session.reached,
+                                learn_wall_per_stride_s=wall["learn"], execute_wall_per_stride_s=wall["execute"]))
     sink.finish_run(run_id, "complete")
     return summary

@@ -39,11 +39,12 @@ def _progress(stream=sys.stderr):
 def summary_table(rows: list[dict]) -> str:
     """Format the per-(stride count, joint) summary as a text table."""
     head = f"{'strides':>7} {'joint':<6} {'learn first':>11} {'learn last':>10} {'exec median':>11} " \
-           f"{'falls':>5} {'reached':>7}"
+           f"{'falls':>5} {'reached':>7} {'s/stride learn':>14} {'s/stride exec':>13}"
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['n_strides']:>7} {r['joint']:<6} {r['learn_first']:>11.1f} {r['learn_last']:>10.1f} "
-                     f"{r['execute_median']:>11.1f} {r['falls']:>5} {r['objects_reached']:>7}")
+                     f"{r['execute_median']:>11.1f} {r['falls']:>5} {r['objects_reached']:>7} "
+                     f"{r['learn_wall_per_stride_s']:>14.3f} {r['execute_wall_per_stride_s']:>13.3f}")
     return "\n".join(lines)
 
 

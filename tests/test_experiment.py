@@ -1,0 +1,118 @@
+"""The experiment: config validation, a tiny end-to-end run into DuckDB, its schedule and its determinism."""
+
+import subprocess
+import sys
+
+import duckdb
+import numpy as np
+import pytest
+
+from biplab.experiment import loop
+from biplab.experiment.config import ExperimentConfig
+from biplab.record import DuckDBSink, MemorySink
+
+TINY = dict(strides=(2,), vision=False, seed=3)
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("epsilon", 1.5, "epsilon must lie in"),
+    ("epsilon_decay", -0.1, "epsilon_decay must lie in"),
+    ("gamma", 2.0, "gamma must lie in"),
+    ("learning_rate", 0.0, "learning_rate must be positive"),
+    ("reward_alpha", -1.0, "reward_alpha must be positive"),
+    ("bin_width_deg", 0.0, "bin_width_deg must be positive"),
+    ("strides", (25, 0), "strides"),
+    ("algorithm", "sarsa", "algorithm: unknown 'sarsa'"),
+    ("joint_order", ("hip", "elbow", "ankle"), "elbow"),
+])
+def test_config_validation_names_the_field(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        ExperimentConfig(**{field: value})
+
+
+def test_config_from_toml(tmp_path):
+    good = tmp_path / "good.toml"
+    good.write_text('strides = [3, 4]\nalgorithm = "q_learning"\nepsilon = 0.5\n')
+    cfg = ExperimentConfig.from_toml(good, seed=9)
+    assert cfg.strides == (3, 4) and cfg.algorithm == "q_learning" and cfg.epsilon == 0.5 and cfg.seed == 9
+    (tmp_path / "bad.toml").write_text("strides = [3, \n")
+    with pytest.raises(ValueError, match="not valid TOML"):
+        ExperimentConfig.from_toml(tmp_path / "bad.toml")
+    (tmp_path / "unknown.toml").write_text("epsilonn = 0.5\n")
+    with pytest.raises(ValueError, match="unknown key.*epsilonn"):
+        ExperimentConfig.from_toml(tmp_path / "unknown.toml")
+    with pytest.raises(ValueError, match="cannot be read"):
+        ExperimentConfig.from_toml(tmp_path / "missing.toml")
+
+
+def test_cli_rejects_bad_config_before_writing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("gamma = 3.0\n")
+    out = subprocess.run([sys.executable, "-m", "biplab.record", "--config", str(bad), "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and "gamma" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "biplab.duckdb").exists()
+    out = subprocess.run([sys.executable, "-m", "biplab.record", "--strides", "0"], capture_output=True, text=True)
+    assert out.returncode == 2
+
+
+def _tables(sink_path, run_id):
+    con = duckdb.connect(str(sink_path), read_only=True)
+    try:
+        get = lambda q: con.execute(q, [run_id]).fetchdf()  # noqa: E731
+        return {
+            "episodes": get("SELECT * EXCLUDE (run_id, duration_s) FROM episodes WHERE run_id = ? "
+                            "ORDER BY phase, stride, leg, joint"),
+            "steps": get("SELECT * EXCLUDE (run_id) FROM steps WHERE run_id = ? ORDER BY step, leg, joint"),
+            "lookup": get("SELECT * EXCLUDE (run_id) FROM lookup WHERE run_id = ? ORDER BY leg, joint, state"),
+            "gait": get("SELECT * EXCLUDE (run_id) FROM gait WHERE run_id = ? ORDER BY phase, stride"),
+        }
+    finally:
+        con.close()
+
+
+@pytest.fixture(scope="module")
+def tiny_db(tmp_path_factory):
+    path = tmp_path_factory.mktemp("exp") / "biplab.duckdb"
+    with DuckDBSink(path) as sink:
+        loop.run(ExperimentConfig(**TINY), sink, "run-a")
+        loop.run(ExperimentConfig(**TINY), sink, "run-b")
+    return path
+
+
+def test_tiny_experiment_rows_add_up(tiny_db):
+    t = _tables(tiny_db, "run-a")
+    ep, steps = t["episodes"], t["steps"]
+    # Six agents, one episode each per stride and phase: 2 strides x 2 phases x 6.
+    assert len(ep) == 24 and set(ep.joint) == {"hip", "knee", "ankle"} and set(ep.leg) == {"left", "right"}
+    assert len(steps) == ep.iterations.sum()
+    per_episode = steps.groupby(["phase", "stride", "leg", "joint"]).size()
+    expected = ep.set_index(["phase", "stride", "leg", "joint"]).iterations
+    expected = expected[expected > 0]
+    assert per_episode.sort_index().tolist() == expected.sort_index().tolist()
+    assert len(t["gait"]) == 4 and len(t["lookup"]) > 0
+    con = duckdb.connect(str(tiny_db), read_only=True)
+    status = con.execute("SELECT status FROM runs WHERE run_id = 'run-a'").fetchall()
+    con.close()
+    assert status == [("complete",)]
+
+
+def test_schedule_order_hip_then_knee_then_ankle(tiny_db):
+    steps = _tables(tiny_db, "run-a")["steps"]
+    first = steps.groupby(["phase", "stride", "leg", "joint"]).step.min().unstack("joint")
+    first = first.dropna()
+    assert len(first) > 0
+    assert np.all(first.hip < first.knee) and np.all(first.knee < first.ankle)
+
+
+def test_same_seed_and_config_give_identical_tables(tiny_db):
+    a, b = _tables(tiny_db, "run-a"), _tables(tiny_db, "run-b")
+    for name in ("episodes", "steps", "lookup", "gait"):
+        assert a[name].equals(b[name]), name
+
+
+def test_memory_sink_gets_the_same_rows():
+    sink = MemorySink()
+    summary = loop.run(ExperimentConfig(**TINY), sink, "mem")
+    assert {r["joint"] for r in summary} == {"hip", "knee", "ankle"}
+    assert len(sink.frame("steps")) == sink.frame("episodes").iterations.sum()
