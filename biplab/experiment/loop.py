@@ -7,17 +7,17 @@ produces goes through a ``biplab.record.Sink``.
 
 How learning meets walking. A stride is two swing steps, one per leg. While a leg swings, its hip, knee and ankle
 agents each run one episode inside a window of the swing (``SWING_WINDOWS``): the goal is the pattern generator's
-reference for that joint at the end of its window, the start is the joint's measured angle when the window opens. The goal changes from step to step (walking, turning,
-stopping), so the agent sees the joint angle measured from the goal (angle - goal, discretised into bins): its
-lookup table then holds one policy for every stride. Every control tick (10 ms) the agent picks an angle
-increment (at most ``max_step_deg``) that is sent to the joint's servo instead of the pattern generator's
-reference; iterations are the ticks it used. The hierarchy is the order of the windows: the first joint of
-``joint_order`` (the hip) works in the first half of the swing, the second (the knee) from mid-swing and the third
-(the ankle) from five eighths, both until touch-down; a joint outside its window follows the pattern generator, and
-one that has reached its goal holds it until its window closes. An episode ends when the goal is reached (the
-iterations stop counting) or when its window closes. The stance leg and the ankle rolls stay with the
-pattern generator and the balance controllers. A fall is counted, ends the step's episodes (fell = true), and the
-robot is reset; the session continues.
+reference for that joint at the end of its window, the start is the joint's measured angle when the window opens.
+The goal changes from step to step (walking, turning, stopping), so the agent sees the joint angle measured from
+the goal (angle - goal, discretised into bins): its lookup table then holds one policy for every stride. Every
+control tick (10 ms) the agent picks an angle increment (at most ``max_step_deg``) that is sent to the joint's servo
+instead of the pattern generator's reference; iterations are the ticks it used. The hierarchy is the order of the
+windows: the first joint of ``joint_order`` (the hip) works in the first half of the swing, the second (the knee)
+from mid-swing and the third (the ankle) from five eighths, both until touch-down; a joint outside its window
+follows the pattern generator, and one that has reached its goal holds it until its window closes. An episode ends
+when the goal is reached (the iterations stop counting) or when its window closes. The stance leg and the ankle
+rolls stay with the pattern generator and the balance controllers. A fall is counted, ends the step's episodes
+(fell = true), and the robot is reset; the session continues.
 """
 
 from __future__ import annotations
@@ -32,10 +32,10 @@ from biplab.experiment.config import ExperimentConfig
 from biplab.experiment.vision_goal import VisionGoal
 from biplab.record import EpisodeBatch, RunInfo
 from biplab.rl import JointAgent
-from biplab.sim import body, load, walk_to_object, walker as walker_mod, zmp
+from biplab.sim import body, load, walker as walker_mod, zmp
+from biplab.sim.walk import TargetWatcher
 
 PHASES = ("learn", "execute")
-REACH_M = walk_to_object.TARGET_REACHED_M
 
 
 @dataclasses.dataclass
@@ -71,10 +71,9 @@ class Session:
             self.agents[(leg, joint)] = JointAgent(config.agent_config(leg, joint, self.dt),
                                                    np.random.default_rng(ss), name=f"{leg}_{joint}")
         self.goal_fn = VisionGoal(rate_hz=config.vision_rate_hz) if config.vision else None
+        self.watcher = TargetWatcher(self.env, on_move=getattr(self.goal_fn, "reset", None))
         self.counters = counters  # run-wide: the global control tick
         self.falls = 0
-        self.reached = 0
-        self._standing_ticks = 0
         self._prev_vel = self.physics.center_of_mass_velocity()
 
     # --- the walk ---------------------------------------------------------------------------------------------
@@ -164,7 +163,7 @@ class Session:
                 self._prev_vel = physics.center_of_mass_velocity()
                 plan, open_eps, schedule = walker.plan, {}, {}
                 continue
-            self._watch_target()
+            self.watcher.update(walker)
         gait = self._gait_row(phase, stride, inside / max(ticks, 1), fell_in_stride)
         self._write(phase, stride, episodes_rows, q_rows, det_rows, gait)
         return gait
@@ -221,23 +220,12 @@ class Session:
                                  range_m=d.range_m, bearing_deg=d.bearing_deg, est_x=d.position_world[0],
                                  est_y=d.position_world[1], true_x=float(t[0]), true_y=float(t[1])))
 
-    def _watch_target(self) -> None:
-        """Once the robot has stood 0.5 s in front of the target, count it and move the target on."""
-        walker, physics = self.walker, self.physics
-        self._standing_ticks = self._standing_ticks + 1 if walker.standing else 0
-        if self._standing_ticks * self.dt >= 0.5 and physics.distance_to_target() <= REACH_M + 0.3:
-            self.reached += physics.distance_to_target() <= REACH_M
-            self.env.task.move_target(physics, physics.torso_yaw(), tuple(physics.torso_position()[:2]))
-            if self.goal_fn is not None:
-                self.goal_fn.reset()
-            self._standing_ticks = 0
-
     def _gait_row(self, phase, stride, zmp_ratio, fell) -> dict:
         p = self.physics
         pos = p.torso_position()
         return dict(phase=phase, n_strides=self.n_strides, stride=stride, torso_x=float(pos[0]),
                     torso_y=float(pos[1]), torso_yaw_deg=math.degrees(p.torso_yaw()),
-                    distance_to_target=p.distance_to_target(), objects_reached=self.reached,
+                    distance_to_target=p.distance_to_target(), objects_reached=self.watcher.reached,
                     zmp_inside_ratio=zmp_ratio, fell=fell)
 
     def _write(self, phase, stride, episodes_rows, q_rows, det_rows, gait) -> None:
@@ -303,7 +291,7 @@ def run(config: ExperimentConfig, sink, run_id: str, progress=None) -> list[dict
             learn, execute = iterations["learn"].get(joint, []), iterations["execute"].get(joint, [])
             summary.append(dict(n_strides=n, joint=joint, learn_first=float(np.mean(learn[:10])),
                                 learn_last=float(np.mean(learn[-10:])), execute_median=float(np.median(execute)),
-                                falls=session.falls, objects_reached=session.reached,
+                                falls=session.falls, objects_reached=session.watcher.reached,
                                 learn_wall_per_stride_s=wall["learn"], execute_wall_per_stride_s=wall["execute"]))
     sink.finish_run(run_id, "complete")
     return summary

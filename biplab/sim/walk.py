@@ -56,6 +56,38 @@ class RawStepRate:
         return self.steps / self.seconds if self.seconds else float("nan")
 
 
+class TargetWatcher:
+    """Decides when the robot has stopped in front of the target, and then moves the target on.
+
+    "Stopped in front" means the walker has stood for ``settle_s`` within ``REACH_M + 0.3`` m of the target's
+    centre; the stop counts as reaching the target when within ``REACH_M``. The target then moves 2-4 m away
+    within +-45 deg of the robot's heading (the paper's dynamic environment), and ``on_move`` runs (a goal
+    estimator forgets the old position there).
+    """
+
+    def __init__(self, env, on_move=None, settle_s: float = 0.5) -> None:
+        self.env, self.on_move, self.settle_s = env, on_move, settle_s
+        self.dt = env.control_timestep()
+        self.stop_distances: list[float] = []
+        self.reached = 0
+        self._standing_ticks = 0
+
+    def update(self, walker) -> None:
+        """Call once per control tick, after ``env.step``."""
+        physics = self.env.physics
+        self._standing_ticks = self._standing_ticks + 1 if walker.standing else 0
+        if self._standing_ticks * self.dt < self.settle_s:
+            return
+        dist = physics.distance_to_target()
+        if dist <= REACH_M + 0.3:
+            self.stop_distances.append(dist)
+            self.reached += dist <= REACH_M
+            self.env.task.move_target(physics, physics.torso_yaw(), tuple(physics.torso_position()[:2]))
+            if self.on_move is not None:
+                self.on_move()
+            self._standing_ticks = 0
+
+
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
         max_sim_s: float | None = None, variant: str = walker_mod.DEFAULT_VARIANT) -> dict:
     """Walk ``strides`` strides toward the (moving) target and return the measurements.
@@ -67,7 +99,7 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     config = config or walker_mod.WalkerConfig()
     env = sim.load(seed=seed, variant=variant)
     env.reset()
-    physics, task = env.physics, env.task
+    physics = env.physics
     dt = env.control_timestep()
     n_sub = int(round(dt / physics.model.opt.timestep))
     walker = walker_mod.Walker(config, dt, variant)
@@ -75,13 +107,12 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     goal_fn = goal_fn or (lambda p, w: p.object_positions()[p.target_label()][:2])
     max_sim_s = max_sim_s or strides * 2 * config.gait.step_period_s * 4 + 20.0
 
-    falls = reached = touches = ticks = inside = 0
-    stop_distances: list[float] = []
+    watcher = TargetWatcher(env, on_move=getattr(goal_fn, "reset", None))
+    falls = touches = ticks = inside = 0
     pitch_sum = roll_sum = walked = 0.0
     prev_xy = physics.torso_position()[:2]
     prev_vel = physics.center_of_mass_velocity()
-    touching = was_standing = False
-    standing_ticks = 0
+    touching = False
     t0 = time.perf_counter()
     physics_steps = 0
     loop_s = 0.0  # wall time inside the walker and env.step only: the measurements below are not counted
@@ -119,26 +150,15 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
             walker.reset(physics)
             prev_xy, prev_vel = physics.torso_position()[:2], physics.center_of_mass_velocity()
             continue
-        standing_ticks = standing_ticks + 1 if walker.standing else 0
-        if walker.standing and standing_ticks * dt >= 0.5 and walker.goal is not None:
-            dist = physics.distance_to_target()
-            if dist <= REACH_M + 0.3:  # stopped in front of the target: record it and move the target on
-                stop_distances.append(dist)
-                reached += dist <= REACH_M
-                task.move_target(physics, physics.torso_yaw(), tuple(physics.torso_position()[:2]))
-                if hasattr(goal_fn, "reset"):
-                    goal_fn.reset()  # a goal estimator must look for the moved object again
-                standing_ticks = 0
-        was_standing = walker.standing
-    del was_standing
+        watcher.update(walker)
     wall = time.perf_counter() - t0
     return {
         "variant": variant,
         "controllers": list(config.controllers.enabled()),
         "strides": walker.steps_taken // 2,
         "falls": falls,
-        "targets_reached": reached,
-        "stop_distance_max_m": max(stop_distances) if stop_distances else None,
+        "targets_reached": watcher.reached,
+        "stop_distance_max_m": max(watcher.stop_distances) if watcher.stop_distances else None,
         "target_touches": touches,
         "distance_walked_m": walked,
         "zmp_inside_ratio": inside / max(ticks, 1),
