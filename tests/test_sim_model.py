@@ -162,3 +162,13 @@ def test_start_pose_option_is_checked_against_the_ranges():
     with pytest.raises(ValueError, match="start_pose: unknown joint 'left_elbow'"):
         sim.load(start_pose={"left_elbow": 3.0})
     sim.load(start_pose={"left_knee_pitch": -25.0}, knee_range="text")  # the text's -45..45 admits it
+
+
+@pytest.mark.parametrize("variant", body.VARIANTS)
+def test_joint_angle_sensors_read_the_joint_angles(variant):
+    env = sim.load(seed=1, variant=variant)
+    env.reset()
+    p = env.physics
+    sensed = np.degrees([p.named.data.sensordata[f"{name}_angle"][0] for name in p.joint_names()])
+    np.testing.assert_allclose(sensed, p.joint_angle_array(), atol=1e-9)
+    assert p.gyro().shape == (3,) and p.accelerometer().shape == (3,) and p.foot_touch().shape == (8,)

@@ -156,6 +156,16 @@
     <gyro name="torso_gyro" site="imu"/>
     <accelerometer name="torso_accel" site="imu"/>
     <framequat name="torso_quat" objtype="site" objname="imu"/>
+    <jointpos name="left_hip_yaw_angle" joint="left_hip_yaw"/>
+    <jointpos name="left_hip_roll_angle" joint="left_hip_roll"/>
+    <jointpos name="left_hip_pitch_angle" joint="left_hip_pitch"/>
+    <jointpos name="left_knee_pitch_angle" joint="left_knee_pitch"/>
+    <jointpos name="left_ankle_pitch_angle" joint="left_ankle_pitch"/>
+    <jointpos name="right_hip_yaw_angle" joint="right_hip_yaw"/>
+    <jointpos name="right_hip_roll_angle" joint="right_hip_roll"/>
+    <jointpos name="right_hip_pitch_angle" joint="right_hip_pitch"/>
+    <jointpos name="right_knee_pitch_angle" joint="right_knee_pitch"/>
+    <jointpos name="right_ankle_pitch_angle" joint="right_ankle_pitch"/>
     <touch name="left_touch_toe_out" site="left_touch_toe_out"/>
     <touch name="left_touch_toe_in" site="left_touch_toe_in"/>
     <touch name="left_touch_heel_out" site="left_touch_heel_out"/>

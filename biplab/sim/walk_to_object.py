@@ -54,6 +54,9 @@ def get_model_and_assets(variant: str = "10dof") -> tuple[str, dict]:
             roll_servo = (f'\n    <position name="{leg}_ankle_roll" joint="{leg}_ankle_roll" kp="800" kv="16" '
                           'forcerange="-100 100"/>')
             xml = xml[:pitch_servo.end()] + roll_servo + xml[pitch_servo.end():]
+            pitch_sensor = re.search(rf'<jointpos name="{leg}_ankle_pitch_angle"[^>]*/>', xml)
+            roll_sensor = f'\n    <jointpos name="{leg}_ankle_roll_angle" joint="{leg}_ankle_roll"/>'
+            xml = xml[:pitch_sensor.end()] + roll_sensor + xml[pitch_sensor.end():]
         xml = xml.replace('<mujoco model="biplab_biped">', '<mujoco model="biplab_biped12">')
     return xml, {}
 
