@@ -226,7 +226,7 @@ def locate(rgb: np.ndarray, camera: CameraLike, method: str = "ground") -> list[
     x1 = min((x + w) * ROI_STRIDE + ROI_MARGIN, width)
     y1 = min((y + h) * ROI_STRIDE + ROI_MARGIN, height)
     crop = _Crop(camera, x0, y0, x1 - x0, y1 - y0)
-    found = _locate_window(np.ascontiguousarray(rgb[y0:y1, x0:x1]), crop, method)
+    found = _locate_window(rgb[y0:y1, x0:x1], crop, method)  # a view: OpenCV takes row-strided arrays
     return [dataclasses.replace(d, bbox=(d.bbox[0] + x0, d.bbox[1] + y0, d.bbox[2] + x0, d.bbox[3] + y0))
             for d in found]
 
