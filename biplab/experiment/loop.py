@@ -5,7 +5,8 @@ strides and then *executes* as many with the learnt lookup tables, while the bip
 vision locates; when it has stopped in front of it, the object moves and the walk goes on. Everything the loop
 produces goes through a ``biplab.record.Sink``.
 
-How learning meets walking. A stride is two swing steps, one per leg. While a leg swings, its hip, knee and ankle
+How learning meets walking. A stride is two walking swing steps, one per leg (turning in place, the closing step
+and standing stay with the pattern generator). While a leg swings, its hip, knee and ankle
 agents each run one episode inside a window of the swing (``SWING_WINDOWS``): the goal is the pattern generator's
 reference for that joint at the end of its window, the start is the joint's measured angle when the window opens.
 The goal changes from step to step (walking, turning, stopping), so the agent sees the joint angle measured from
@@ -107,7 +108,7 @@ class Session:
                 if plan is not None and plan.swing_leg in schedule.get("legs", ()):
                     done_legs.add(plan.swing_leg)
                 plan, plan_tick, open_eps = walker.plan, 0, {}
-                schedule = self._schedule(plan, done_legs)
+                schedule = self._schedule(plan, done_legs, walker.step_length)
                 if len(done_legs) == 2:
                     break
             for joint, (start_tick, end_tick) in schedule.get("windows", {}).items():
@@ -152,10 +153,11 @@ class Session:
                 self.falls += 1
                 fell_in_stride = True
                 self._close(open_eps, phase, stride, episodes_rows, q_rows, fell=True)
-                for joint in schedule.get("windows", {}):
-                    if not any(r["joint"] == joint and r["leg"] == plan.swing_leg for r in episodes_rows):
-                        self._empty_episode(plan.swing_leg, joint, phase, stride, episodes_rows, q_rows)
-                done_legs.add(plan.swing_leg)
+                if schedule:  # a stride's step: its joints' episodes end here, opened or not
+                    for joint in schedule["windows"]:
+                        if not any(r["joint"] == joint and r["leg"] == plan.swing_leg for r in episodes_rows):
+                            self._empty_episode(plan.swing_leg, joint, phase, stride, episodes_rows, q_rows)
+                    done_legs.add(plan.swing_leg)
                 self.env.reset()
                 walker.reset(physics)
                 if self.goal_fn is not None:
@@ -168,9 +170,13 @@ class Session:
         self._write(phase, stride, episodes_rows, q_rows, det_rows, gait)
         return gait
 
-    def _schedule(self, plan, done_legs: set) -> dict:
-        """Return the episode start ticks for a swing step whose leg has not yet swung in this stride."""
-        if plan.swing_leg is None or plan.swing_leg in done_legs:
+    def _schedule(self, plan, done_legs: set, step_length: float) -> dict:
+        """Return the episode windows of a walking step whose leg has not yet swung in this stride.
+
+        Only steps that walk forward (at least ``MIN_STEP_M``) are strides' steps: turning in place, the closing
+        step and standing stay with the pattern generator (they are the walker's most fragile moments).
+        """
+        if plan.swing_leg is None or plan.swing_leg in done_legs or step_length < MIN_STEP_M:
             return {}
         swing = plan.land - plan.lift
         windows = {joint: (plan.lift + int(round(a * swing)), plan.lift + int(round(b * swing)))
@@ -206,6 +212,7 @@ class Session:
         agent.begin_episode(0.0, 0.0, phase)
         ep = _Episode(leg, joint, 0, angle, angle, time.perf_counter())
         self._close({joint: ep}, phase, stride, episodes_rows, q_rows, fell=True)
+        episodes_rows[-1]["reached_goal"] = False  # the episode never opened
 
     def _detections(self, phase, stride, step_no, det_rows) -> None:
         g = self.goal_fn
@@ -252,6 +259,7 @@ class Session:
 # touch-down in the second half, and the third (the ankle) starts an eighth later and levels the sole by touch-down.
 # The goal of an episode is the pattern generator's reference at the end of its window.
 SWING_WINDOWS = ((0.0, 0.5), (0.5, 1.0), (0.625, 1.0))
+MIN_STEP_M = 0.05  # a step shorter than this (turning in place, closing the feet) is not a stride's step
 _KEY = ("phase", "n_strides", "stride", "leg", "joint")
 _STEP_FIELDS = ("iteration", "step", "sim_time_s", "state", "action", "next_state", "angle_deg", "goal_deg",
                 "reward", "random_value", "explored", "q_value", "zmp_x", "zmp_y", "zmp_inside")

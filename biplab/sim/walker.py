@@ -78,6 +78,11 @@ class Walker:
         self.ctl.start(plan)
 
     @property
+    def step_length(self) -> float:
+        """Forward length of the step being walked (m); 0 for turning in place, closing steps and stands."""
+        return self._length if self.plan is not None and self.plan.swing_leg is not None else 0.0
+
+    @property
     def standing(self) -> bool:
         """True while the robot stands in double support with nothing planned."""
         return self.plan is not None and self.plan.swing_leg is None and self._closed
