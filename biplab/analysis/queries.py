@@ -1,0 +1,132 @@
+"""Read-only access to a biplab database: opening it, the views for common questions, and query -> DataFrame.
+
+Every function here reads; nothing writes the database. The views are TEMP views of the connection, so they exist
+only for the session and never touch the file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import duckdb
+
+from biplab.record import RecordError, connect_readonly
+
+JOINT_ORDER = ("hip", "knee", "ankle")  # the paper trains hip, then knee, then ankle
+PHASE_ORDER = ("learn", "execute")
+
+# name -> (meaning, SQL). Created as TEMP views on every analysis connection (see README "Analysis").
+VIEWS: dict[str, tuple[str, str]] = {
+    "episode_index": (
+        "episodes with `episode`, the joint's 1-based episode number in its session and phase (stride order, right "
+        "leg before left: a stride swings the right leg first)",
+        """SELECT *, row_number() OVER (PARTITION BY run_id, phase, n_strides, joint
+                                         ORDER BY stride, leg = 'left') AS episode
+           FROM episodes"""),
+    "episode_summary": (
+        "per run, stride count, joint and phase: episodes, iterations (mean, median, min, max), goal rate, wall "
+        "and simulated time, total reward and mean random value",
+        """SELECT run_id, n_strides, joint, phase, count(*) AS episodes,
+                  avg(iterations) AS mean_iterations, median(iterations) AS median_iterations,
+                  min(iterations) AS min_iterations, max(iterations) AS max_iterations,
+                  avg(reached_goal::INT) AS reached_rate, sum(duration_s) AS wall_s,
+                  sum(iterations) * 0.01 AS tick_time_s, sum(total_reward) AS total_reward,
+                  avg(mean_random) AS mean_random, sum(fell::INT) AS falls
+           FROM episodes GROUP BY ALL"""),
+    "phase_comparison": (
+        "learning beside execution per run, stride count and joint (the paper's Figures 9-11 in numbers)",
+        """SELECT run_id, n_strides, joint,
+                  max(mean_iterations) FILTER (WHERE phase = 'learn') AS learn_mean_iterations,
+                  max(mean_iterations) FILTER (WHERE phase = 'execute') AS execute_mean_iterations,
+                  max(max_iterations) FILTER (WHERE phase = 'learn') AS learn_max_iterations,
+                  max(min_iterations) FILTER (WHERE phase = 'learn') AS learn_min_iterations,
+                  max(max_iterations) FILTER (WHERE phase = 'execute') AS execute_max_iterations,
+                  max(min_iterations) FILTER (WHERE phase = 'execute') AS execute_min_iterations,
+                  max(wall_s) FILTER (WHERE phase = 'learn') AS learn_wall_s,
+                  max(wall_s) FILTER (WHERE phase = 'execute') AS execute_wall_s
+           FROM episode_summary GROUP BY ALL"""),
+    "run_summary": (
+        "per run: status, algorithm, seed, episodes and steps recorded",
+        """SELECT r.run_id, r.status, r.algorithm, r.seed, r.started_at,
+                  (SELECT count(*) FROM episodes e WHERE e.run_id = r.run_id) AS episodes,
+                  (SELECT count(*) FROM steps s WHERE s.run_id = r.run_id) AS steps
+           FROM runs r"""),
+    "optimal_strategy": (
+        "per episode and state, the final Q matrix's greedy action (ties: lowest action) and its Q value",
+        """SELECT run_id, phase, n_strides, stride, leg, joint, state,
+                  arg_max(action, q) AS action, max(q) AS q
+           FROM (SELECT * FROM q_values ORDER BY action)
+           GROUP BY ALL"""),
+}
+
+
+class AnalysisError(Exception):
+    """Bad input for analysis (missing or foreign file, no runs, unknown run, failing or writing query)."""
+
+
+def open_db(path: str | os.PathLike) -> duckdb.DuckDBPyConnection:
+    """A read-only connection with the analysis views; any problem with the file raises AnalysisError."""
+    try:
+        con = connect_readonly(path)
+    except FileNotFoundError as exc:
+        raise AnalysisError(str(exc)) from None
+    except (RecordError, duckdb.Error, OSError) as exc:
+        raise AnalysisError(str(exc).splitlines()[0]) from None
+    for name, (_, sql) in VIEWS.items():
+        con.execute(f"CREATE TEMP VIEW {name} AS {sql}")
+    return con
+
+
+def runs_frame(con: duckdb.DuckDBPyConnection, run_ids=None):
+    """The selected runs (all when run_ids is empty) with `label` (r1, r2, ... by start time) and `group` (runs
+    that differ only by seed share a group; its name is the algorithm, suffixed when two configs share one)."""
+    df = con.sql("SELECT run_id, status, algorithm, seed, config, started_at FROM runs "
+                 "ORDER BY started_at, run_id").fetchdf()
+    if df.empty:
+        raise AnalysisError("the database holds no runs")
+    df["label"] = [f"r{i}" for i in range(1, len(df) + 1)]
+    if run_ids:
+        unknown = [r for r in run_ids if r not in set(df["run_id"])]
+        if unknown:
+            raise AnalysisError(f"unknown run id(s): {', '.join(unknown)} (known: {', '.join(df['run_id'])})")
+        df = df[df["run_id"].isin(list(run_ids))].reset_index(drop=True)
+    keys = []
+    for text in df["config"]:
+        cfg = json.loads(text) if text else {}
+        cfg.pop("seed", None)
+        keys.append(json.dumps(cfg, sort_keys=True))
+    df["config_key"] = keys
+    names: dict[str, str] = {}
+    for algorithm, key in zip(df["algorithm"], df["config_key"]):
+        if key not in names:
+            same = sum(1 for k in names if names[k].split(" #")[0] == algorithm)
+            names[key] = algorithm if same == 0 else f"{algorithm} #{same + 1}"
+    df["group"] = [names[k] for k in df["config_key"]]
+    return df.drop(columns=["config"])
+
+
+def _in_runs(runs) -> str:
+    ids = ", ".join("'" + r.replace("'", "''") + "'" for r in runs["run_id"])
+    return f"run_id IN ({ids})"
+
+
+def episodes_frame(con: duckdb.DuckDBPyConnection, runs):
+    """The selected runs' episodes (view episode_index) in session, phase, joint and episode order."""
+    return con.sql(f"SELECT * FROM episode_index WHERE {_in_runs(runs)} "
+                   "ORDER BY run_id, n_strides, phase, joint, episode").fetchdf()
+
+
+def steps_query(runs) -> str:
+    """SQL for the selected runs' steps, workbook 1's columns, in session, phase and tick order."""
+    return ("SELECT run_id, n_strides, phase, stride, leg, joint, iteration, step, state, action, next_state, "
+            "sim_time_s, reward, random_value, explored, q_value "
+            f"FROM steps WHERE {_in_runs(runs)} ORDER BY run_id, n_strides, phase DESC, step, joint")
+
+
+def q_values_arrays(con: duckdb.DuckDBPyConnection, runs) -> dict:
+    """The selected runs' final Q matrices as numpy columns sorted by episode key, state and action."""
+    return con.execute(
+        "SELECT run_id, phase, n_strides, stride, leg, joint, state, action, q FROM q_values "
+        f"WHERE {_in_runs(runs)} ORDER BY run_id, n_strides, phase DESC, stride, leg DESC, joint, state, action"
+    ).fetchnumpy()
