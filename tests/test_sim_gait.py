@@ -98,3 +98,17 @@ def test_gait_config_validation_names_the_field():
         gait.GaitConfig(stride_length_m=0.0)
     with pytest.raises(ValueError, match="hip_height_m"):
         gait.GaitConfig(hip_height_m=0.9)
+
+
+def test_headings_across_180_degrees_give_the_same_joint_references():
+    """A walk heading 179 deg and one heading -179 deg differ by 2 deg of yaw, not 358 (hip yaw would saturate)."""
+    pg = gait.PatternGenerator(gait.GaitConfig(), 0.01, "12dof")
+
+    def plan(h_left, h_right, heading):
+        feet = {"left": gait.Foot(0.0, 0.0, math.radians(h_left)), "right": gait.Foot(0.0, -0.17, math.radians(h_right))}
+        land = pg.foothold(feet["left"], "right", math.radians(heading), 0.0)
+        return pg.plan(feet, [("right", land)], np.array([0.0, -0.085]))
+
+    across = plan(179.0, -179.0, -179.0)  # the feet straddle the +-180 deg seam
+    yaw = [pg.joints.index(n) for n in ("left_hip_yaw", "right_hip_yaw")]
+    assert np.max(np.abs(across.joints_deg[:, yaw])) < 3.0

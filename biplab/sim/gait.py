@@ -281,7 +281,9 @@ class PatternGenerator:
             offset = body.HIP_OFFSET_Y * (1.0 if leg == "left" else -1.0)
             hip = hip_line + rot @ np.array([0.0, offset, 0.0])
             rel = np.einsum("nji,nj->ni", rot, ankle[leg] - hip)
-            angles = kinematics.leg_ik_level_sole(leg, rel, foot_yaw[leg] - pelvis[:, 2], rot, foot_yaw[leg])
+            leg_yaw = foot_yaw[leg] - pelvis[:, 2]
+            leg_yaw = np.arctan2(np.sin(leg_yaw), np.cos(leg_yaw))  # wrapped: headings cross +-180 deg
+            angles = kinematics.leg_ik_level_sole(leg, rel, leg_yaw, rot, foot_yaw[leg])
             out[:, i * per_leg:(i + 1) * per_leg] = angles[:, :per_leg]
         return np.clip(out, self._lower, self._upper)  # the servos' ranges win (e.g. no hip adduction)
 
