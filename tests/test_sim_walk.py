@@ -56,3 +56,25 @@ def test_walk_cli_json_keys_and_bad_input():
 def test_run_rejects_non_positive_strides():
     with pytest.raises(ValueError, match="strides"):
         walk.run(0, seed=0)
+
+
+def test_searching_turns_in_place_through_a_full_circle_without_falling():
+    """With no goal and ``search`` set, the walker turns in place; its preview must keep turning (a one-step preview
+    plans a stop after every step, and the lateral rocking then diverged within five steps)."""
+    env = sim.load(seed=0, variant="12dof")
+    env.reset()
+    p = env.physics
+    for label in p.object_positions():
+        p.set_object_position(label, (40.0, 40.0))
+    w = walker.Walker(walker.WalkerConfig(), env.control_timestep(), "12dof")
+    w.reset(p)
+    w.search = True
+    turned, last_yaw = 0.0, p.torso_yaw()
+    while w.steps_taken < 36:
+        ts = env.step(w(p))
+        assert not ts.last(), f"fell after {w.steps_taken} steps"
+        yaw = p.torso_yaw()
+        turned += np.arctan2(np.sin(yaw - last_yaw), np.cos(yaw - last_yaw))
+        last_yaw = yaw
+    assert np.degrees(turned) > 300  # 36 steps of up to 15 deg of foot yaw (about 9 deg of torso yaw each)
+    assert np.hypot(*p.torso_position()[:2]) < 0.3  # in place

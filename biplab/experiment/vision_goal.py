@@ -42,6 +42,8 @@ class VisionGoal:
 
     def __call__(self, physics, walker) -> np.ndarray | None:
         now = physics.data.time
+        if now + self.period_s < self._next_frame_s:  # simulated time went back: the episode was reset
+            self.reset()
         if now >= self._next_frame_s:
             self._next_frame_s = now + self.period_s
             rgb, cam = sim_camera.render(physics, self.width, self.height)

@@ -148,6 +148,8 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
             falls += 1
             env.reset()
             walker.reset(physics)
+            if hasattr(goal_fn, "reset"):
+                goal_fn.reset()  # the arena was laid anew: a goal estimator must look again
             prev_xy, prev_vel = physics.torso_position()[:2], physics.center_of_mass_velocity()
             continue
         watcher.update(walker)

@@ -122,9 +122,15 @@ class Walker:
         cfg, g = self.config, self.config.gait
         heading = gait._mean_yaw(feet)
         if self.goal is None and self.search:  # turn in place, to the left, until a goal appears
-            stance = feet[gait._other(self._swing)]
+            steps, leg, feet_h = [], self._swing, dict(feet)
             turn = math.radians(g.max_turn_per_step_deg)
-            return [(self._swing, self.pg.foothold(stance, self._swing, gait._wrap(heading + turn), 0.0))], False
+            for _ in range(cfg.horizon_steps):  # the preview keeps turning: a one-step preview plans a stop
+                stance = feet_h[gait._other(leg)]
+                landing = self.pg.foothold(stance, leg, gait._wrap(gait._mean_yaw(feet_h) + turn), 0.0)
+                steps.append((leg, landing))
+                feet_h[leg] = landing
+                leg = gait._other(leg)
+            return steps, False
         if self.goal is None:
             return (self._closing(feet), True) if not self._closed else ([], True)
         pos = physics.torso_position()[:2]
