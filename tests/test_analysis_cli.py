@@ -242,3 +242,79 @@ def test_analysis_never_loads_sim_rl_vision_experiment_or_rerun():
     banned = ("biplab.sim", "biplab.rl", "biplab.vision", "biplab.experiment", "mujoco", "dm_control", "rerun",
               "matplotlib", "openpyxl")
     assert not [m for m in loaded if m.startswith(banned)]
+
+
+def test_final_q_sheets_leave_out_zero_rows_and_match_each_episode(db, tmp_path):
+    import openpyxl
+
+    con = open_db(db)
+    runs = runs_frame(con, ["run-b"])
+    excel.write_final(con, runs, tmp_path / "2.xlsx")
+    wb = openpyxl.load_workbook(tmp_path / "2.xlsx")
+    eps = con.execute("SELECT phase, n_strides, stride, leg, joint, episode FROM episode_index "
+                      "WHERE run_id = 'run-b'").fetchall()
+    seen = 0
+    for phase, n, stride, leg, joint, _ in eps:
+        q = con.execute("SELECT state, action, q FROM q_values WHERE run_id = 'run-b' AND phase = ? AND n_strides = ? "
+                        "AND stride = ? AND leg = ? AND joint = ? ORDER BY state, action",
+                        [phase, n, stride, leg, joint]).fetchall()
+        ws = wb[excel.sheet_name(runs["label"][0], f"s{n}", excel.PHASE_WORD[phase], stride, leg[0].upper(), joint)]
+        rows = list(ws.iter_rows(min_row=2, values_only=True))
+        facts = {r[-2]: r[-1] for r in rows if r[-2]}
+        states = sorted({s for s, _, _ in q})
+        n_act = max((a for _, a, _ in q), default=-1) + 1
+        mat = {s: [0.0] * n_act for s in states}
+        for s, a, v in q:
+            mat[s][a] = v
+        nonzero = [s for s in states if any(mat[s])]
+        assert facts["states in Q matrix"] == len(states)
+        assert facts["zero rows left out"] == len(states) - len(nonzero)
+        got = [r for r in rows if r[0] is not None]
+        assert [r[0] for r in got] == nonzero
+        for r in got:
+            assert np.allclose(r[1:1 + n_act], mat[r[0]])
+            assert r[1 + n_act] == int(np.argmax(mat[r[0]]))
+        assert ws.freeze_panes == "A2" and ws["A1"].font.b
+        seen += 1
+    assert seen == len(eps) > 0
+
+
+def test_writer_escapes_text_leaves_nan_empty_and_keeps_formats_and_charts(tmp_path):
+    import openpyxl
+
+    path = tmp_path / "w.xlsx"
+    with excel._Writer(path) as w:
+        (ws,) = w.table("a & <b> 'c'", ["x", "text & <tag>", "f", "ms"], ["int", "text", "float", "ms"],
+                        [[1, " pad & <x> ", float("nan"), 0.5], [2, "ok", float("inf"), None], [3, None, 2.25, 1.0]],
+                        widths={"B": 22})
+        w.line_chart(ws, "T", "y", 2, 4, [3], "G2")
+        w.save()
+    assert not (tmp_path / "w.xlsx.part").exists()
+    wb = openpyxl.load_workbook(path)
+    ws = wb["a & <b> 'c'"]
+    assert [c.value for c in ws[1]] == ["x", "text & <tag>", "f", "ms"] and all(c.font.b for c in ws[1])
+    assert list(ws.iter_rows(min_row=2, values_only=True)) == [(1, " pad & <x> ", None, 0.5), (2, "ok", None, None),
+                                                               (3, None, 2.25, 1.0)]
+    assert ws["A2"].number_format == "0" and ws["C4"].number_format == "0.0000" and ws["D2"].number_format == "0.000"
+    assert ws.column_dimensions["B"].width == 22 and ws.freeze_panes == "A2"
+    (chart,) = ws._charts
+    assert chart.series[0].val.numRef.f == "'a & <b> ''c'''!$C$2:$C$4"
+
+
+def test_a_failed_workbook_leaves_no_file(tmp_path):
+    path = tmp_path / "bad.xlsx"
+    with pytest.raises(RuntimeError), excel._Writer(path) as w:
+        w.table("t", ["a"], ["int"], [[1], [2]])
+        raise RuntimeError("boom")
+    assert not list(tmp_path.iterdir())
+
+
+def test_figures_split_over_workers_write_every_figure_once(db, tmp_path):
+    from biplab.analysis.report import FIGURE_CHUNKS, _figure_chunk, write_all
+
+    chunks = [_figure_chunk(f"figures:{i}/{FIGURE_CHUNKS}") for i in range(FIGURE_CHUNKS)]
+    assert sorted(k for c in chunks for k in c) == sorted(figures.FIGURES)
+    seconds = write_all(db, ["run-a"], tmp_path, parts=("figures",), workers=2)
+    assert list(seconds) == ["figures"] and seconds["figures"] > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        f"{s.stem}.{ext}" for s in figures.FIGURES.values() for ext in ("png", "svg"))

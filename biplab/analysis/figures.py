@@ -120,17 +120,21 @@ def plot(data, spec: FigureSpec):
     return fig
 
 
-def write_figures(con, runs, out: pathlib.Path, formats=("png", "svg"), dpi: int = 100) -> list[pathlib.Path]:
-    """Write every figure in FIGURES to out as each format; returns the paths written."""
+def write_figures(con, runs, out: pathlib.Path, formats=("png", "svg"), dpi: int = 100,
+                  keys=None) -> list[pathlib.Path]:
+    """Write every figure in FIGURES (or only those keys) to out as each format; returns the paths written."""
     import matplotlib
 
     matplotlib.use("Agg")
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for spec in FIGURES.values():
+    for key, spec in FIGURES.items():
+        if keys is not None and key not in keys:
+            continue
         fig = plot(figure_data(con, runs, spec), spec)
         for fmt in formats:
             p = out / f"{spec.stem}.{fmt}"
-            fig.savefig(p, dpi=dpi)
+            # zlib level 1: the same pixels, ~10 % larger files, a third less encoding time
+            fig.savefig(p, dpi=dpi, **({"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}))
             paths.append(p)
     return paths

@@ -111,12 +111,6 @@ def _in_runs(runs) -> str:
     return f"run_id IN ({ids})"
 
 
-def episodes_frame(con: duckdb.DuckDBPyConnection, runs):
-    """The selected runs' episodes (view episode_index) in session, phase, joint and episode order."""
-    return con.sql(f"SELECT * FROM episode_index WHERE {_in_runs(runs)} "
-                   "ORDER BY run_id, n_strides, phase, joint, episode").fetchdf()
-
-
 def steps_query(runs) -> str:
     """SQL for the selected runs' steps, workbook 1's columns, in session, phase and tick order."""
     return ("SELECT run_id, n_strides, phase, stride, leg, joint, iteration, step, state, action, next_state, "
@@ -124,9 +118,21 @@ def steps_query(runs) -> str:
             f"FROM steps WHERE {_in_runs(runs)} ORDER BY run_id, n_strides, phase DESC, step, joint")
 
 
+EPISODE_ORDER = "run_id, n_strides, phase, joint, episode"
+
+
+def episodes_frame(con: duckdb.DuckDBPyConnection, runs):
+    """The selected runs' episodes (view episode_index) in session, phase, joint and episode order."""
+    return con.sql(f"SELECT * FROM episode_index WHERE {_in_runs(runs)} ORDER BY {EPISODE_ORDER}").fetchdf()
+
+
 def q_values_arrays(con: duckdb.DuckDBPyConnection, runs) -> dict:
-    """The selected runs' final Q matrices as numpy columns sorted by episode key, state and action."""
+    """The selected runs' final Q matrices as numpy columns ``ek``, ``state``, ``action``, ``q`` sorted by ek,
+    state and action, where ``ek`` is the episode's row in :func:`episodes_frame` (0-based). An integer key
+    instead of the six key columns: fetching those as Python strings cost more than the query itself."""
     return con.execute(
-        "SELECT run_id, phase, n_strides, stride, leg, joint, state, action, q FROM q_values "
-        f"WHERE {_in_runs(runs)} ORDER BY run_id, n_strides, phase DESC, stride, leg DESC, joint, state, action"
+        "SELECT e.ek, q.state, q.action, q.q FROM q_values q JOIN "
+        "(SELECT run_id, phase, n_strides, stride, leg, joint, "
+        f"row_number() OVER (ORDER BY {EPISODE_ORDER}) - 1 AS ek FROM episode_index WHERE {_in_runs(runs)}) e "
+        "USING (run_id, phase, n_strides, stride, leg, joint) ORDER BY e.ek, q.state, q.action"
     ).fetchnumpy()

@@ -8,8 +8,20 @@ import time
 PAPER = {"learn": (51, 21), "execute": (18, 2)}  # (max, min) iterations per joint, paper section 3
 
 
+FIGURE_CHUNKS = 3  # the figures split into this many jobs, so the worker done with its workbooks draws some too
+
+
+def _figure_chunk(kind: str):
+    """The FIGURES keys of job ``figures:k/n`` (every n-th figure from the k-th: big and small ones mixed)."""
+    from biplab.analysis.figures import FIGURES
+
+    k, n = (int(x) for x in kind.split(":")[1].split("/"))
+    return list(FIGURES)[k::n]
+
+
 def _job(kind: str, db: str, run_ids: list, out: str, full_q: bool) -> tuple[str, float]:
-    """One unit of work in its own read-only connection (run in a worker process); returns (kind, seconds)."""
+    """One unit of work in its own read-only connection (run in a worker process); returns (kind, seconds).
+    kind is "figures", "figures:k/n" (a share of them) or a workbook's file name."""
     from biplab.analysis import excel, figures
     from biplab.analysis.queries import open_db, runs_frame
 
@@ -20,6 +32,8 @@ def _job(kind: str, db: str, run_ids: list, out: str, full_q: bool) -> tuple[str
         path = pathlib.Path(out)
         if kind == "figures":
             figures.write_figures(con, runs, path)
+        elif kind.startswith("figures:"):
+            figures.write_figures(con, runs, path, keys=_figure_chunk(kind))
         elif kind == "final_results.xlsx":
             excel.write_final(con, runs, path / kind, full_q=full_q)
         else:
@@ -32,7 +46,8 @@ def _job(kind: str, db: str, run_ids: list, out: str, full_q: bool) -> tuple[str
 def write_all(db, run_ids, out: pathlib.Path, parts=("figures", "intermediate_results.xlsx", "final_results.xlsx",
               "iterations_durations.xlsx"), full_q: bool = False, workers: int = 2) -> dict[str, float]:
     """Write the figures and workbooks, in parallel worker processes (each opens the file read-only); returns
-    seconds per part. Longest part first so two workers finish together."""
+    seconds per part (for the figures, the sum over their jobs). Longest job first; the figures go in
+    FIGURE_CHUNKS jobs that whichever worker is free picks up, so two workers finish together."""
     out.mkdir(parents=True, exist_ok=True)
     order = sorted(parts, key=["final_results.xlsx", "figures", "intermediate_results.xlsx",
                                "iterations_durations.xlsx"].index)
@@ -41,9 +56,16 @@ def write_all(db, run_ids, out: pathlib.Path, parts=("figures", "intermediate_re
     import concurrent.futures as cf
     import multiprocessing
 
+    jobs = [j for k in order for j in ([f"figures:{i}/{FIGURE_CHUNKS}" for i in range(FIGURE_CHUNKS)]
+                                      if k == "figures" else [k])]
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
-        futures = [pool.submit(_job, k, str(db), list(run_ids), str(out), full_q) for k in order]
-        return dict(f.result() for f in futures)
+        futures = [pool.submit(_job, k, str(db), list(run_ids), str(out), full_q) for k in jobs]
+        seconds: dict[str, float] = {}
+        for f in futures:
+            kind, s = f.result()
+            kind = kind.split(":")[0]
+            seconds[kind] = seconds.get(kind, 0.0) + s
+        return seconds
 
 
 def comparison_frame(con, runs):
