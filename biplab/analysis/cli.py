@@ -32,14 +32,16 @@ def _parser() -> ArgumentParser:
     common(sub.add_parser("figures", help="write figures 9-19 and the step-5 figures as PNG and SVG"))
     ex = sub.add_parser("excel", help="write the three workbooks")
     common(ex)
-    ex.add_argument("--full-q", action="store_true", help="write every Q row, also the all-zero ones")
+    ex.add_argument("--skip-zero-q", action="store_true",
+                    help="leave the all-zero rows (never-visited states) out of the Q matrices (default: whole)")
     sq = sub.add_parser("sql", help="run one read-only SELECT", description=f"Views: {views}")
     common(sq, out=False, runs=False)
     sq.add_argument("query")
     sq.add_argument("--format", choices=("table", "csv", "json"), default="table")
     rp = sub.add_parser("report", help="figures, workbooks and report.md")
     common(rp)
-    rp.add_argument("--full-q", action="store_true", help="write every Q row, also the all-zero ones")
+    rp.add_argument("--skip-zero-q", action="store_true",
+                    help="leave the all-zero rows (never-visited states) out of the Q matrices (default: whole)")
     rp.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     bn = sub.add_parser("bench", help="time all figures + workbooks and an aggregate query over all steps")
     common(bn, out=False, runs=False)
@@ -89,11 +91,11 @@ def main(argv=None) -> int:
             from biplab.analysis.report import write_all
 
             write_all(args.db, args.run, args.out, parts=("intermediate_results.xlsx", "final_results.xlsx",
-                                                         "iterations_durations.xlsx"), full_q=args.full_q)
+                                                         "iterations_durations.xlsx"), full_q=not args.skip_zero_q)
         else:
             from biplab.analysis.report import markdown, write_all
 
-            write_all(args.db, args.run, args.out, full_q=args.full_q, workers=args.workers)
+            write_all(args.db, args.run, args.out, full_q=not args.skip_zero_q, workers=args.workers)
             con = open_db(args.db)
             try:
                 files = sorted(p.name for p in args.out.iterdir() if p.name != "report.md")
@@ -124,7 +126,7 @@ def _bench(args) -> int:
         con.close()
     with tempfile.TemporaryDirectory(prefix="biplab-bench-") as tmp:
         t0 = time.perf_counter()
-        parts = write_all(args.db, [], pathlib.Path(tmp), workers=args.workers)
+        parts = write_all(args.db, [], pathlib.Path(tmp), full_q=True, workers=args.workers)  # as the commands do
         total = time.perf_counter() - t0
     result = {"steps_rows": n_steps, "sql_aggregate_s": sorted(times)[2], "sql_target_s": 0.2,
               "figures_and_workbooks_s": total, "figures_and_workbooks_target_s": 15.0, "workers": args.workers}
