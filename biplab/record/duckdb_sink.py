@@ -130,9 +130,23 @@ class DuckDBSink(BaseSink):
         self._con = _connect(self.path, read_only=False)
         try:
             self._ensure_schema()
+            self.orphans = self._mark_orphans()
         except BaseException:
             self._con.close()
             raise
+
+    def _mark_orphans(self) -> list[str]:
+        """Mark runs still 'running' as 'interrupted' and return their ids.
+
+        This sink holds DuckDB's exclusive file lock, so no other process can be writing: a run left 'running' belongs
+        to a process that died (SIGKILL, power loss) before it could finish the run. Its rows are every batch it
+        committed; its heartbeat_at says when the last one landed.
+        """
+        con = self._con
+        ids = [r[0] for r in con.execute("SELECT run_id FROM runs WHERE status = 'running'").fetchall()]
+        if ids:
+            con.execute("UPDATE runs SET status = 'interrupted' WHERE status = 'running'")
+        return ids
 
     def _ensure_schema(self) -> None:
         con = self._con
