@@ -63,7 +63,7 @@ def _walk_plan(variant="12dof"):
     feet = {"left": gait.Foot(0.0, 0.085, 0.0), "right": gait.Foot(0.0, -0.085, 0.0)}
     steps, f = [], dict(feet)
     for leg in ("right", "left", "right"):
-        land = pg.foothold(f[gait._other(leg)], leg, 0.0, cfg.step_length_m)
+        land = pg.foothold(f[gait.other_leg(leg)], leg, 0.0, cfg.step_length_m)
         steps.append((leg, land))
         f[leg] = land
     return cfg, pg, feet, pg.plan(feet, steps, np.array([0.034, 0.0]))

@@ -51,6 +51,7 @@ class _Episode:
     wall0: float
     steps: list = dataclasses.field(default_factory=list)
     held: float | None = None  # the goal, held once reached
+    closed: bool = False  # its row has been written (a reached episode stays open, held, until its window ends)
 
 
 class Session:
@@ -58,6 +59,7 @@ class Session:
 
     def __init__(self, config: ExperimentConfig, n_strides: int, seed_seq: np.random.SeedSequence,
                  run_id: str, sink, counters: dict) -> None:
+        """Build the session's environment, walker and agents from its own seed sequence."""
         self.config, self.n_strides, self.run_id, self.sink = config, n_strides, run_id, sink
         env_seed, *agent_seeds = seed_seq.spawn(1 + 2 * len(body.RL_JOINTS))
         self.env = load(seed=int(env_seed.generate_state(1)[0]), variant=config.variant)
@@ -187,7 +189,7 @@ class Session:
                keep: dict | None = None) -> None:
         """End the given open episodes and turn them into rows (``keep``: the dict they stay in, held)."""
         for joint, ep in list(open_eps.items()):
-            if getattr(ep, "closed", False):
+            if ep.closed:
                 continue
             agent = self.agents[(ep.leg, joint)]
             summary = agent.end_episode()

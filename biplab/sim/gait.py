@@ -105,7 +105,7 @@ class StepPlan:
     @property
     def stance_leg(self) -> str | None:
         """The leg that carries the body, None when standing."""
-        return None if self.swing_leg is None else _other(self.swing_leg)
+        return None if self.swing_leg is None else other_leg(self.swing_leg)
 
     @property
     def n(self) -> int:
@@ -113,21 +113,24 @@ class StepPlan:
         return len(self.stage)
 
 
-def _other(leg: str) -> str:
+def other_leg(leg: str) -> str:
+    """Return the other leg's name."""
     return "left" if leg == "right" else "right"
 
 
-def _smooth(tau: np.ndarray) -> np.ndarray:
+def smooth(tau: np.ndarray) -> np.ndarray:
     """Minimum-jerk blend 0 -> 1 over tau in [0, 1]."""
     tau = np.clip(tau, 0.0, 1.0)
     return tau**3 * (10 - 15 * tau + 6 * tau**2)
 
 
-def _wrap(angle: float) -> float:
+def wrap_angle(angle: float) -> float:
+    """Return ``angle`` wrapped to (-pi, pi]."""
     return math.atan2(math.sin(angle), math.cos(angle))
 
 
-def _mean_yaw(feet: dict) -> float:
+def mean_yaw(feet: dict) -> float:
+    """Return the circular mean of the two feet's yaws (rad)."""
     a, b = feet["left"].yaw, feet["right"].yaw
     return math.atan2(math.sin(a) + math.sin(b), math.cos(a) + math.cos(b))
 
@@ -168,7 +171,7 @@ class PatternGenerator:
         t = np.arange(n) + 1
         for swing, landing in steps:
             start = (feet["left"].sole() + feet["right"].sole()) / 2
-            on_stance = feet[_other(swing)].sole()
+            on_stance = feet[other_leg(swing)].sole()
             feet[swing] = landing
             end = (feet["left"].sole() + feet["right"].sole()) / 2
             seg = start + (on_stance - start) * np.clip(t / n_ds, 0, 1)[:, None]
@@ -229,16 +232,16 @@ class PatternGenerator:
         if swing is not None:
             start = feet[swing]
             tau = np.clip((np.arange(n) + 1 - lift) / (land - lift), 0.0, 1.0)
-            blend = _smooth(tau)
-            dyaw = _wrap(landing.yaw - start.yaw)
+            blend = smooth(tau)
+            dyaw = wrap_angle(landing.yaw - start.yaw)
             moving = math.hypot(landing.x - start.x, landing.y - start.y) > 1e-4 or abs(dyaw) > 1e-4
             lift_z = cfg.swing_height_m * np.sin(np.pi * tau) ** 2 if moving else np.zeros(n)
             ankle[swing] = np.column_stack([start.x + (landing.x - start.x) * blend,
                                             start.y + (landing.y - start.y) * blend, body.FOOT_HEIGHT + lift_z])
             foot_yaw[swing] = start.yaw + dyaw * blend
             feet_end[swing] = landing
-        yaw0, yaw1 = _mean_yaw(feet), _mean_yaw(feet_end)
-        pelvis_yaw = yaw0 + _wrap(yaw1 - yaw0) * _smooth(t / (n * self.dt))
+        yaw0, yaw1 = mean_yaw(feet), mean_yaw(feet_end)
+        pelvis_yaw = yaw0 + wrap_angle(yaw1 - yaw0) * smooth(t / (n * self.dt))
 
         # The pelvis follows the CoM in the heading frame; its tilt carries part of the lateral shift.
         c, s = np.cos(pelvis_yaw), np.sin(pelvis_yaw)

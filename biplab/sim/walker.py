@@ -69,7 +69,7 @@ class Walker:
         n = max(1, int(round(self.config.settle_s / self.dt)))
         stand = self.pg.plan(self._feet(physics), [], self._com, stand_ticks=n)
         start = physics.joint_angle_array()
-        blend = gait._smooth(np.arange(1, n + 1) / n)[:, None]
+        blend = gait.smooth(np.arange(1, n + 1) / n)[:, None]
         settle = dataclasses.replace(stand, joints_deg=start + (stand.joints_deg - start) * blend)
         self._start(settle)
 
@@ -109,7 +109,7 @@ class Walker:
             plan = self.pg.plan(feet, steps, self._com)
             self._closed = closing
             self._length = 0.0 if closing else _step_length(feet, steps[0])
-            self._swing = gait._other(self._swing)
+            self._swing = gait.other_leg(self._swing)
             self.steps_taken += 1
         else:
             plan = self.pg.plan(feet, [], self._com, stand_ticks=max(1, int(round(self.config.stand_s / self.dt))))
@@ -120,22 +120,22 @@ class Walker:
         """Return up to ``horizon_steps`` (swing leg, landing) steps toward the goal ([] to stand) and whether the
         first is the closing step that brings the feet side by side."""
         cfg, g = self.config, self.config.gait
-        heading = gait._mean_yaw(feet)
+        heading = gait.mean_yaw(feet)
         if self.goal is None and self.search:  # turn in place, to the left, until a goal appears
             steps, leg, feet_h = [], self._swing, dict(feet)
             turn = math.radians(g.max_turn_per_step_deg)
             for _ in range(cfg.horizon_steps):  # the preview keeps turning: a one-step preview plans a stop
-                stance = feet_h[gait._other(leg)]
-                landing = self.pg.foothold(stance, leg, gait._wrap(gait._mean_yaw(feet_h) + turn), 0.0)
+                stance = feet_h[gait.other_leg(leg)]
+                landing = self.pg.foothold(stance, leg, gait.wrap_angle(gait.mean_yaw(feet_h) + turn), 0.0)
                 steps.append((leg, landing))
                 feet_h[leg] = landing
-                leg = gait._other(leg)
+                leg = gait.other_leg(leg)
             return steps, False
         if self.goal is None:
             return (self._closing(feet), True) if not self._closed else ([], True)
         pos = physics.torso_position()[:2]
         delta = np.asarray(self.goal[:2]) - pos
-        bearing = gait._wrap(math.atan2(delta[1], delta[0]) - heading)
+        bearing = gait.wrap_angle(math.atan2(delta[1], delta[0]) - heading)
         remaining = float(np.hypot(*delta)) - cfg.stop_distance_m
         facing = abs(bearing) <= math.radians(10.0)
         if remaining <= 0.03 and (facing or remaining <= 0.0):
@@ -143,7 +143,7 @@ class Walker:
         steps, leg, feet_h, length_prev = [], self._swing, dict(feet), self._length
         for _ in range(cfg.horizon_steps):
             if remaining <= 0.03 and abs(bearing) <= math.radians(10.0):
-                stance = feet_h[gait._other(leg)]  # the preview ends with the closing step, then standing
+                stance = feet_h[gait.other_leg(leg)]  # the preview ends with the closing step, then standing
                 steps.append((leg, self.pg.foothold(stance, leg, stance.yaw, 0.0)))
                 break
             turn_max = math.radians(g.max_turn_per_step_deg)
@@ -151,25 +151,25 @@ class Walker:
             in_place = abs(bearing) > math.radians(cfg.turn_in_place_deg) or remaining <= 0.03
             length = 0.0 if in_place else min(g.step_length_m, remaining, length_prev + 0.075)
             length *= max(0.0, 1.0 - abs(turn) / math.radians(30.0))
-            stance = feet_h[gait._other(leg)]
-            landing = self.pg.foothold(stance, leg, gait._wrap(gait._mean_yaw(feet_h) + turn), length)
+            stance = feet_h[gait.other_leg(leg)]
+            landing = self.pg.foothold(stance, leg, gait.wrap_angle(gait.mean_yaw(feet_h) + turn), length)
             steps.append((leg, landing))
             feet_h[leg] = landing
             bearing -= turn
             remaining -= length
             length_prev = length
-            leg = gait._other(leg)
+            leg = gait.other_leg(leg)
         return steps, False
 
     def _closing(self, feet: dict) -> list[tuple[str, gait.Foot]]:
         """Return the step that brings the feet side by side (then the robot stands)."""
-        stance = feet[gait._other(self._swing)]
+        stance = feet[gait.other_leg(self._swing)]
         return [(self._swing, self.pg.foothold(stance, self._swing, stance.yaw, 0.0))]
 
 
 def _step_length(feet: dict, step: tuple[str, gait.Foot]) -> float:
     """Forward distance of a landing ahead of the stance foot along its heading (m)."""
     leg, landing = step
-    stance = feet[gait._other(leg)]
+    stance = feet[gait.other_leg(leg)]
     return (landing.x - stance.x) * math.cos(landing.yaw) + (landing.y - stance.y) * math.sin(landing.yaw)
 
