@@ -179,20 +179,27 @@ class Physics(mujoco.Physics):
     # --- contacts -------------------------------------------------------------------------------------------
     def foot_contacts(self) -> list[tuple[str, np.ndarray, float]]:
         """Return (leg, world point, normal force N) for every foot-floor contact."""
+        data = self._raw
+        ncon = data.ncon
+        if ncon == 0:
+            return []
         idx = self._indices()
+        floor, feet = idx["floor"], idx["feet"]
+        geoms = data.contact.geom[:ncon].tolist()
+        pos = data.contact.pos[:ncon]
         out = []
         force = np.zeros(6)
-        for i in range(self.data.ncon):
-            con = self.data.contact[i]
-            pair = (con.geom1, con.geom2)
-            if idx["floor"] not in pair:
+        for i, (a, b) in enumerate(geoms):  # a handful of contacts: a plain loop over raw arrays
+            if a == floor:
+                leg = feet.get(b)
+            elif b == floor:
+                leg = feet.get(a)
+            else:
                 continue
-            other = con.geom2 if con.geom1 == idx["floor"] else con.geom1
-            leg = idx["feet"].get(other)
             if leg is None:
                 continue
-            mj.mj_contactForce(self.model.ptr, self.data.ptr, i, force)  # contact frame: force[0] is normal
-            out.append((leg, con.pos.copy(), float(force[0])))
+            mj.mj_contactForce(self.model.ptr, data, i, force)  # contact frame: force[0] is the normal force
+            out.append((leg, pos[i].copy(), float(force[0])))
         return out
 
     def feet_in_contact(self) -> dict[str, bool]:
@@ -209,10 +216,10 @@ class Physics(mujoco.Physics):
 
     def support_polygon(self) -> np.ndarray:
         """Return the convex hull (K, 2) of the foot-floor contact points, counter-clockwise."""
-        contacts = [p for _, p, f in self.foot_contacts() if f > 0.0]
+        contacts = [p[:2] for _, p, f in self.foot_contacts() if f > 0.0]
         if not contacts:
             return np.zeros((0, 2))
-        return zmp.convex_hull(np.array(contacts)[:, :2])
+        return zmp.convex_hull(np.array(contacts))
 
     def foot_poses(self) -> dict[str, tuple[np.ndarray, float]]:
         """Return each foot's ankle position (m) and yaw (rad)."""

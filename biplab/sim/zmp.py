@@ -29,25 +29,29 @@ def cart_table_zmp(com: np.ndarray, com_acc: np.ndarray, com_height: float | Non
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Return the convex hull of 2-D points, counter-clockwise, without repeating the first vertex."""
-    pts = np.unique(np.round(np.asarray(points, dtype=float).reshape(-1, 2), 9), axis=0)
+    """Return the convex hull of 2-D points, counter-clockwise, without repeating the first vertex.
+
+    Andrew's monotone chain on plain tuples: contact sets have a handful of points, where numpy's per-call
+    overhead would dominate (this runs every control tick).
+    """
+    pts = sorted({(round(x, 9), round(y, 9)) for x, y in np.asarray(points, dtype=float).reshape(-1, 2).tolist()})
     if len(pts) <= 2:
-        return pts
+        return np.array(pts, dtype=float).reshape(-1, 2)
 
     def cross(o, a, b):
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
-    lower: list[np.ndarray] = []
-    for p in pts:  # Andrew's monotone chain; pts are sorted by x then y by np.unique
+    lower: list[tuple[float, float]] = []
+    for p in pts:
         while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
             lower.pop()
         lower.append(p)
-    upper: list[np.ndarray] = []
-    for p in pts[::-1]:
+    upper: list[tuple[float, float]] = []
+    for p in reversed(pts):
         while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
             upper.pop()
         upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=float)
 
 
 def signed_margin(point: np.ndarray, hull: np.ndarray) -> float:
