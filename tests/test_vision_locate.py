@@ -122,3 +122,19 @@ def test_window_search_gives_the_same_detections_as_the_whole_frame():
     assert windowed and [(d.label, d.bbox) for d in windowed] == [(d.label, d.bbox) for d in whole]
     for a, b in zip(windowed, whole):
         assert a.position_world == pytest.approx(b.position_world, abs=1e-9)
+
+
+def test_coarse_grid_is_the_same_for_any_memory_layout_and_width():
+    """The coarse search reads bottom-up (negative row stride) buffers in memory order; it must see the same grid."""
+    from biplab.vision import detect
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        h, w = (int(n) for n in rng.integers(1, 40, size=2))
+        img = np.full((h, w, 3), 120, np.uint8)
+        y, x = int(rng.integers(0, h)), int(rng.integers(0, w))
+        img[y:y + int(rng.integers(1, 6)), x:x + int(rng.integers(1, 6))] = (220, 20, 20)
+        grid = cv2.cvtColor(np.ascontiguousarray(img[::4, ::4]), cv2.COLOR_RGB2HSV)
+        want = cv2.boundingRect(cv2.inRange(grid, (0, 110, 35), (180, 255, 255)))
+        for view in (img, np.ascontiguousarray(img[::-1])[::-1], img[:, ::-1][:, ::-1]):
+            assert detect._coarse_box(view) == want, (h, w, view.strides)

@@ -75,10 +75,13 @@ def validate(rgb, camera) -> None:
     if (camera.width, camera.height) != (rgb.shape[1], rgb.shape[0]):
         raise ValueError(f"camera is {camera.width}x{camera.height} px but the image is "
                          f"{rgb.shape[1]}x{rgb.shape[0]} px (width x height); they must match")
-    if np.shape(camera.position) != (3,) or np.shape(camera.rotation) != (3, 3):
-        raise ValueError(f"camera position must be (3,) and rotation (3, 3), got {np.shape(camera.position)} "
-                         f"and {np.shape(camera.rotation)}")
-    if not (np.all(np.isfinite(camera.position)) and np.all(np.isfinite(camera.rotation))):
+    position, rotation = camera.position, camera.rotation
+    shapes = (getattr(position, "shape", None), getattr(rotation, "shape", None))  # ndarray: no np.shape call
+    if shapes != ((3,), (3, 3)):
+        shapes = (np.shape(position), np.shape(rotation))
+        if shapes != ((3,), (3, 3)):
+            raise ValueError(f"camera position must be (3,) and rotation (3, 3), got {shapes[0]} and {shapes[1]}")
+    if not (np.isfinite(position).all() and np.isfinite(rotation).all()):
         raise ValueError("camera position and rotation must be finite")
     if not (camera.fx > 0 and camera.fy > 0):
         raise ValueError(f"camera fx and fy must be > 0 px, got {camera.fx!r}, {camera.fy!r}")
@@ -87,38 +90,42 @@ def validate(rgb, camera) -> None:
 def colour_masks(hsv: np.ndarray) -> dict[str, np.ndarray]:
     """Return a uint8 mask (0/255) per object colour of an HSV (OpenCV ranges) image.
 
-    Saturation and value are thresholded once over the whole image; hue is split only inside the bounding box of
-    the saturated pixels, which in this arena is a small part of the frame.
+    One ``inRange`` per hue range tests hue, saturation and value together (``locate`` already works on a small
+    window around the coloured pixels, so there is nothing left to gain by cropping further).
     """
-    coloured = cv2.inRange(hsv, (0, SATURATION_MIN, VALUE_MIN), (180, 255, 255))
-    x, y, w, h = cv2.boundingRect(coloured)
-    out = {colour: np.zeros(hsv.shape[:2], np.uint8) for colour in HUE_RANGES}
-    if w == 0 or h == 0:
-        return out
-    hue = hsv[y:y + h, x:x + w, 0]
-    keep = coloured[y:y + h, x:x + w]
+    out = {}
     for colour, ranges in HUE_RANGES.items():
-        mask = cv2.inRange(hue, ranges[0][0], ranges[0][1])
-        for lo, hi in ranges[1:]:
-            mask |= cv2.inRange(hue, lo, hi)
-        out[colour][y:y + h, x:x + w] = mask & keep
+        mask = None
+        for lo, hi in ranges:
+            part = cv2.inRange(hsv, (lo, SATURATION_MIN, VALUE_MIN), (hi, 255, 255))
+            mask = part if mask is None else cv2.bitwise_or(mask, part, dst=mask)
+        out[colour] = mask
     return out
 
 
-def flat_fraction(value: np.ndarray, blob: np.ndarray) -> float:
+_ERODE = np.ones((3, 3), np.uint8)
+_RING = np.ones((5, 5), np.uint8)  # one 5x5 dilation: the same as two 3x3 ones
+
+
+def flat_fraction(value: np.ndarray, blob: np.ndarray, area: int | None = None) -> float:
     """Return the fraction of a blob's interior pixels whose brightness gradient is near zero (flat faces).
 
     "Near zero" scales with the blob's radius: a ball's shading changes by about its brightness over its radius.
+    ``value`` is uint8 (or float), ``blob`` a uint8 mask (any non-zero value is inside), ``area`` its pixel count
+    when already known.
     """
-    interior = cv2.erode(blob, np.ones((3, 3), np.uint8)) > 0
-    if interior.sum() < 4:
+    interior = cv2.erode(blob, _ERODE)
+    n = cv2.countNonZero(interior)
+    if n < 4:
         return float("nan")
-    v = value.astype(np.float32)
-    gx = cv2.Sobel(v, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-    gy = cv2.Sobel(v, cv2.CV_32F, 0, 1, ksize=3) / 8.0
-    grad = np.hypot(gx, gy)[interior]
-    radius = math.sqrt(np.count_nonzero(blob) / math.pi)
-    return float(np.mean(grad < FLAT_GRADIENT * max(float(v[interior].mean()), 1.0) / radius))
+    inside = interior > 0
+    v = value if value.dtype in (np.uint8, np.float32) else value.astype(np.float32)
+    # |grad V| = hypot(Sobel x, Sobel y) / 8; Sobel of uint8 into float32 is exact, so compare 8 |grad| instead.
+    grad8 = cv2.magnitude(cv2.Sobel(v, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(v, cv2.CV_32F, 0, 1, ksize=3))
+    mean_v = np.float32(cv2.mean(v, mask=interior)[0])  # float32, as the mean of the float32 image was
+    radius = math.sqrt((cv2.countNonZero(blob) if area is None else area) / math.pi)
+    limit = np.float32(FLAT_GRADIENT * max(float(mean_v), 1.0) / radius) * np.float32(8.0)
+    return np.count_nonzero(grad8[inside] < limit) / n
 
 
 def circle_fill(blob: np.ndarray) -> float:
@@ -128,13 +135,14 @@ def circle_fill(blob: np.ndarray) -> float:
     return float(len(pts) / (math.pi * (r + 0.5) ** 2))
 
 
-def identify(colour: str, value: np.ndarray, blob: np.ndarray, whole: bool = True) -> tuple[str, float]:
+def identify(colour: str, value: np.ndarray, blob: np.ndarray, whole: bool = True,
+             area: int | None = None) -> tuple[str, float]:
     """Return (label, shape confidence 0-1) for a blob of ``colour``; ``whole``: its silhouette is uncut."""
     if colour == "blue":
         return "blue_cube", 1.0
     if colour == "green":
         return "green_cylinder", 1.0
-    flat = flat_fraction(value, blob)
+    flat = flat_fraction(value, blob, area)
     if math.isnan(flat):  # too small for shading: the silhouette alone
         evidence = circle_fill(blob) - BALL_FILL
     elif whole:  # a ball fills its circle and has no flat faces
@@ -144,67 +152,81 @@ def identify(colour: str, value: np.ndarray, blob: np.ndarray, whole: bool = Tru
     return ("red_ball" if evidence >= 0 else "red_cube"), min(1.0, 0.5 + abs(evidence) / 0.1)
 
 
-def _components(masks: dict[str, np.ndarray]):
-    """Yield (colour, blob mask, offset, Blob) per blob worth considering; masks are cropped to the blob."""
-    any_object = np.zeros_like(next(iter(masks.values())))
-    for m in masks.values():
-        any_object |= m
+def _components(masks: dict[str, np.ndarray], x0: int = 0, y0: int = 0):
+    """Yield (colour, blob mask or None, offset, Blob) per blob worth considering; masks are cropped to the blob.
+
+    The masks cover an image window whose top-left pixel is (x0, y0) of the image: edges are judged against the
+    window's borders, and the Blob is given in image pixels (the offset of the mask stays in window pixels).
+
+    The blob mask (uint8 0/1, the blob's box plus ``pad``) is built only for red blobs, which ``identify`` needs.
+    An edge is untrusted when another object's pixel lies within 2 px of the blob and within 2 px of that edge's
+    outer line; such pixels exist only when the blob's padded box holds more object pixels than the blob itself.
+    """
+    present = [(colour, mask, cv2.boundingRect(mask)) for colour, mask in masks.items()]
+    present = [p for p in present if p[2][2] and p[2][3]]
+    if not present:
+        return
+    any_object = present[0][1]
+    if len(present) > 1:  # one colour only (the usual frame): its mask is already every object pixel
+        any_object = any_object.copy()
+        for _, m, _ in present[1:]:
+            cv2.bitwise_or(any_object, m, dst=any_object)
     h, w = any_object.shape
-    kernel = np.ones((3, 3), np.uint8)
     pad = 3  # px of context around a blob: the ring searched for neighbouring objects
-    for colour, mask in masks.items():
-        rx, ry, rw, rh = cv2.boundingRect(mask)  # label only the part of the image holding this colour
-        if rw == 0 or rh == 0:
-            continue
+    for colour, mask, (rx, ry, rw, rh) in present:  # label only the part of the image holding this colour
         rx, ry = max(rx - pad, 0), max(ry - pad, 0)
         rw, rh = min(rx + rw + 2 * pad, w) - rx, min(ry + rh + 2 * pad, h) - ry
-        n, labels, stats, cents = cv2.connectedComponentsWithStats(mask[ry:ry + rh, rx:rx + rw], connectivity=8)
-        for i in range(1, n):
-            x, y, bw, bh, area = (int(s) for s in stats[i])
-            if area < MIN_AREA:
+        _, labels, stats, cents = cv2.connectedComponentsWithStats(mask[ry:ry + rh, rx:rx + rw], connectivity=8)
+        for i, (x, y, bw, bh, area) in enumerate(stats.tolist()):
+            if i == 0 or area < MIN_AREA:
                 continue
             lx, ly = max(x - pad, 0), max(y - pad, 0)
-            blob = (labels[ly:y + bh + pad, lx:x + bw + pad] == i).astype(np.uint8) * 255
-            x, y, ox, oy = x + rx, y + ry, lx + rx, ly + ry
-            ex, ey = ox + blob.shape[1], oy + blob.shape[0]
-            cents_i = (cents[i][0] + rx, cents[i][1] + ry)
-            ring = (cv2.dilate(blob, kernel, iterations=2) > 0) & (blob == 0) & (any_object[oy:ey, ox:ex] > 0)
-            ys, xs = np.nonzero(ring)
-            xs, ys = xs + ox, ys + oy
+            ox, oy = lx + rx, ly + ry
+            x, y = x + rx, y + ry
             x1, y1 = x + bw - 1, y + bh - 1
-            near = lambda a, b: bool(np.any(np.abs(a - b) <= 2))  # noqa: E731
-            trusted = (x > 0 and not near(xs, x - 1), y > 0 and not near(ys, y - 1),
-                       x1 < w - 1 and not near(xs, x1 + 1), y1 < h - 1 and not near(ys, y1 + 1))
-            yield colour, blob, (ox, oy), Blob(float(cents_i[0]), float(cents_i[1]), x, y, x1, y1, area, trusted)
+            ex, ey = min(x1 + 1 + pad, w), min(y1 + 1 + pad, h)
+            blob = None
+            if colour == "red" or cv2.countNonZero(any_object[oy:ey, ox:ex]) > area:
+                blob = (labels[ly:ly + ey - oy, lx:lx + ex - ox] == i).view(np.uint8)
+            left, top, right, bottom = x > 0, y > 0, x1 < w - 1, y1 < h - 1
+            if blob is not None and (left or top or right or bottom):
+                ring = (cv2.dilate(blob, _RING) > blob) & (any_object[oy:ey, ox:ex] > 0)
+                qx, qy, qw, qh = cv2.boundingRect(ring.view(np.uint8))
+                if qw:  # ring pixels span columns ox+qx .. ox+qx+qw-1 and rows oy+qy .. oy+qy+qh-1
+                    left = left and ox + qx > x + 1
+                    top = top and oy + qy > y + 1
+                    right = right and ox + qx + qw - 1 < x1 - 1
+                    bottom = bottom and oy + qy + qh - 1 < y1 - 1
+            cu, cv = cents[i]
+            yield colour, blob, (ox, oy), Blob(float(cu + rx) + x0, float(cv + ry) + y0, x + x0, y + y0,
+                                               x1 + x0, y1 + y0, area, (left, top, right, bottom))
 
 
 ROI_STRIDE = 4  # px: the coarse grid on which coloured pixels are first looked for
 ROI_MARGIN = 12  # px around the coarse box: more than a grid cell plus every neighbourhood _components inspects
 
 
-class _Crop:
-    """The camera model of a window (x0, y0, width, height) of the image: the same pinhole, shifted centre."""
+def _coarse_box(rgb: np.ndarray) -> tuple[int, int, int, int]:
+    """Return the box (x, y, w, h) of the coloured pixels of the ``ROI_STRIDE`` grid, in grid cells.
 
-    def __init__(self, camera: CameraLike, x0: int, y0: int, width: int, height: int) -> None:
-        self._camera, self.x0, self.y0 = camera, x0, y0
-        self.fx, self.fy = camera.fx, camera.fy
-        self.cx, self.cy = camera.cx - x0, camera.cy - y0
-        self.width, self.height = width, height
-        self.position, self.rotation = camera.position, camera.rotation
-
-    def ray(self, u: float, v: float) -> np.ndarray:
-        """Return the world direction of the ray through crop pixel (u, v)."""
-        return self._camera.ray(u + self.x0, v + self.y0)
-
-    def project(self, points_world: np.ndarray) -> np.ndarray:
-        """Return crop pixel coordinates (u right, v down) and depth along the view axis, (N, 3)."""
-        rel = np.atleast_2d(np.asarray(points_world, dtype=float)) - np.asarray(self.position, dtype=float)
-        cam = rel @ np.asarray(self.rotation, dtype=float)  # world -> camera frame (MuJoCo: looks along -z)
-        depth = -cam[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = self.cx + self.fx * cam[:, 0] / depth
-            v = self.cy - self.fy * cam[:, 1] / depth
-        return np.column_stack([u, v, depth])
+    The grid is every ``ROI_STRIDE``-th row and column from (0, 0). Rendered images are bottom-up buffers seen
+    through a negative row stride; reading the buffer in its own order and picking the grid by a nearest-neighbour
+    resize avoids numpy's slow three-byte strided copy.
+    """
+    width = rgb.shape[1]
+    rows = rgb[::ROI_STRIDE]  # grid rows, top first
+    flipped = rgb.strides[0] < 0
+    if flipped:
+        rows = rows[::-1]  # the same rows, in memory order: positive stride, no copy
+    if width % ROI_STRIDE == 0 and rows.strides[1] == 3 and rows.strides[2] == 1:  # column dx <- ROI_STRIDE * dx
+        small = cv2.resize(rows, (width // ROI_STRIDE, rows.shape[0]), interpolation=cv2.INTER_NEAREST)
+    else:
+        small = np.ascontiguousarray(rows[:, ::ROI_STRIDE])
+    hsv = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)
+    x, y, w, h = cv2.boundingRect(cv2.inRange(hsv, (0, SATURATION_MIN, VALUE_MIN), (180, 255, 255)))
+    if flipped and h:
+        y = rows.shape[0] - y - h
+    return x, y, w, h
 
 
 def locate(rgb: np.ndarray, camera: CameraLike, method: str = "ground") -> list[Detection]:
@@ -217,34 +239,40 @@ def locate(rgb: np.ndarray, camera: CameraLike, method: str = "ground") -> list[
     validate(rgb, camera)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    coarse = cv2.cvtColor(np.ascontiguousarray(rgb[::ROI_STRIDE, ::ROI_STRIDE]), cv2.COLOR_RGB2HSV)
-    x, y, w, h = cv2.boundingRect(cv2.inRange(coarse, (0, SATURATION_MIN, VALUE_MIN), (180, 255, 255)))
+    x, y, w, h = _coarse_box(rgb)
     if w == 0 or h == 0:
         return []
     height, width = rgb.shape[:2]
     x0, y0 = max(x * ROI_STRIDE - ROI_MARGIN, 0), max(y * ROI_STRIDE - ROI_MARGIN, 0)
     x1 = min((x + w) * ROI_STRIDE + ROI_MARGIN, width)
     y1 = min((y + h) * ROI_STRIDE + ROI_MARGIN, height)
-    crop = _Crop(camera, x0, y0, x1 - x0, y1 - y0)
-    found = _locate_window(rgb[y0:y1, x0:x1], crop, method)  # a view: OpenCV takes row-strided arrays
-    return [dataclasses.replace(d, bbox=(d.bbox[0] + x0, d.bbox[1] + y0, d.bbox[2] + x0, d.bbox[3] + y0))
-            for d in found]
+    return _locate_window(rgb[y0:y1, x0:x1], camera, method, x0, y0)
 
 
-def _locate_window(rgb: np.ndarray, camera, method: str) -> list[Detection]:
-    """``locate`` on an image window whose camera model is ``camera`` (already validated)."""
+def _locate_window(rgb: np.ndarray, camera, method: str, x0: int = 0, y0: int = 0) -> list[Detection]:
+    """``locate`` on the image window ``rgb`` whose top-left pixel is (x0, y0) of ``camera``'s image.
+
+    Blobs are found and their edges judged in window pixels, then shifted to image pixels for placement.
+    """
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    value = hsv[:, :, 2]
+    value = None
+    position = np.asarray(camera.position, float)
     out = []
-    for colour, mask, (ox, oy), blob in _components(colour_masks(hsv)):
-        roi = value[oy:oy + mask.shape[0], ox:ox + mask.shape[1]]
-        label, shape_conf = identify(colour, roi, mask, blob.whole)
+    for colour, mask, (ox, oy), blob in _components(colour_masks(hsv), x0, y0):
+        if colour == "red":
+            if value is None:
+                value = cv2.extractChannel(hsv, 2)  # contiguous: the Sobel and mean below need no copies
+            roi = value[oy:oy + mask.shape[0], ox:ox + mask.shape[1]]
+            label, shape_conf = identify(colour, roi, mask, blob.whole, blob.area)
+        else:
+            label, shape_conf = identify(colour, None, mask, blob.whole, blob.area)
         p = localise.centre(camera, OBJECTS[label], blob, method)
         if p is None:
             continue
         size_conf = min(1.0, blob.area / 100.0)
         score = size_conf * shape_conf * (1.0 if blob.whole else 0.8)
-        rng = float(np.linalg.norm(p - np.asarray(camera.position, float)))
+        rng = float(np.linalg.norm(p - position))
         out.append(Detection(label, (blob.x0, blob.y0, blob.x1 + 1, blob.y1 + 1), round(score, 4), rng,
-                             geometry.bearing_deg(camera, p), tuple(float(c) for c in p)))
-    return sorted(out, key=lambda d: -d.score)
+                             geometry.bearing_deg(camera, p), (float(p[0]), float(p[1]), float(p[2]))))
+    out.sort(key=lambda d: -d.score)
+    return out
