@@ -77,6 +77,7 @@ class Session:
         self.watcher = TargetWatcher(self.env, on_move=getattr(self.goal_fn, "reset", None))
         self.counters = counters  # run-wide: the global control tick
         self.falls = 0
+        self._carried = None  # joint references of a tick computed at the end of the previous stride
         self._prev_vel = self.physics.center_of_mass_velocity()
 
     # --- the walk ---------------------------------------------------------------------------------------------
@@ -102,9 +103,13 @@ class Session:
         fell_in_stride = False
         inside = ticks = 0
         plan, plan_tick, open_eps, schedule = None, 0, {}, {}
+        carried, self._carried = self._carried, None
         while len(done_legs) < 2:
-            walker.goal = self._goal()
-            ref = walker(physics)
+            if carried is not None:  # the first tick of a step that began as the last stride ended
+                ref, carried = carried, None
+            else:
+                walker.goal = self._goal()
+                ref = walker(physics)
             if walker.plan is not plan:  # a new step (or stand) began: schedule the swing leg's episodes
                 self._close(open_eps, phase, stride, episodes_rows, q_rows, fell=False)
                 if plan is not None and plan.swing_leg in schedule.get("legs", ()):
@@ -112,6 +117,7 @@ class Session:
                 plan, plan_tick, open_eps = walker.plan, 0, {}
                 schedule = self._schedule(plan, done_legs, walker.step_length)
                 if len(done_legs) == 2:
+                    self._carried = ref  # this tick belongs to the next stride: it is not stepped twice
                     break
             for joint, (start_tick, end_tick) in schedule.get("windows", {}).items():
                 if plan_tick == end_tick and joint in open_eps:  # the window is over: back to the pattern
