@@ -282,3 +282,39 @@ def test_load_state_dict_into_an_existing_agent_and_config_mismatch():
     wrong = JointAgent(small(algorithm="q_learning", epsilon=0.6, gamma=0.5), np.random.default_rng(3))
     with pytest.raises(ValueError, match="^checkpoint config differs in: epsilon, gamma$"):
         wrong.load_state_dict(agent.state_dict())
+
+
+def _cycling_agent(break_cycles):
+    """An agent whose lookup table holds a two-state cycle: up at -9 deg, down at -5 deg (goal 0, tolerance 1)."""
+    import numpy as np
+
+    from biplab.rl import AgentConfig, JointAgent
+
+    cfg = AgentConfig(lo_deg=-20.0, hi_deg=20.0, bin_width_deg=2.0, max_step_deg=4.0, increments_per_side=1,
+                      goal_tolerance_deg=1.0, break_cycles=break_cycles)
+    agent = JointAgent(cfg, np.random.default_rng(0))
+    up, down = int(np.argmax(agent.increments)), int(np.argmin(agent.increments))  # +4 and -4 deg
+    agent._lookup_action[:] = up  # every state goes up ...
+    agent._lookup_action[7] = down  # ... but bin 7 = [-6, -4) goes back down, into bin 5 = [-10, -8): a cycle
+    return agent
+
+
+def _run(agent, start, ticks=40):
+    angle = start
+    agent.begin_episode(angle, 0.0, "execute")
+    for _ in range(ticks):
+        d = agent.act(angle)
+        angle += d.increment_deg  # an ideal joint moves the whole increment
+        if agent.observe(angle).reached_goal:
+            break
+    return agent.end_episode()
+
+
+def test_execution_breaks_a_cycle_in_the_lookup_table():
+    # From -9: +4 -> -5 (bin 7) -> -4 back to -9 (bin 5, already left): forced +4 -> -5, then bin 7 again (left
+    # before): forced +4 -> -1, within the 1-deg tolerance of 0. Four ticks, two of them forced.
+    summary = _run(_cycling_agent(True), -9.0)
+    assert summary.reached_goal and summary.iterations == 4 and summary.stuck_moves == 2
+    # Without the rule the joint cycles -9 -5 -9 -5 ... until the tick budget ends.
+    summary = _run(_cycling_agent(False), -9.0)
+    assert not summary.reached_goal and summary.iterations == 40 and summary.stuck_moves == 0

@@ -17,8 +17,9 @@ Phases:
 
 Stuck rule (section 2.3: no joint stays at one position for more than 10 s): the agent counts consecutive
 ticks that start in the same state; on the ``stuck_ticks``-th (= stuck_seconds / dt_s) and every further one it
-overrides its choice with the largest increment toward the goal and counts a stuck move. Forced ticks make no
-exploration draw. Transitions of forced ticks update Q like any other.
+overrides its choice with the largest increment toward the goal and counts a stuck move. In execution, coming
+back to a state the episode has already left (a cycle in the lookup table) is treated the same way
+(``break_cycles``). Forced ticks make no exploration draw. Transitions of forced ticks update Q like any other.
 """
 
 from __future__ import annotations
@@ -130,6 +131,7 @@ class _Episode:
     stuck_moves: int = 0
     dwell_state: int = -1
     dwell_ticks: int = 0
+    left_states: list = dataclasses.field(default_factory=list)  # states the episode has moved out of
     # The decision awaiting observe(); -1 when none.
     pending_state: int = -1
     pending_action: int = -1
@@ -208,11 +210,15 @@ class JointAgent:
         if ep.pending_state >= 0:
             raise RuntimeError("act called twice without observe")
         state = state_of(self.config, current_deg)
+        if state != ep.dwell_state and ep.dwell_state >= 0:
+            ep.left_states.append(ep.dwell_state)
+        cycle = (ep.phase == "execute" and self.config.break_cycles and state != ep.dwell_state
+                 and state in ep.left_states)
         ep.dwell_ticks = ep.dwell_ticks + 1 if state == ep.dwell_state else 1
         ep.dwell_state = state
         q_row = self._q[state]
         u, explored = math.nan, False
-        if ep.dwell_ticks >= self.config.stuck_ticks:
+        if ep.dwell_ticks >= self.config.stuck_ticks or cycle:
             action, source = toward_goal_action(self.increments, ep.goal_deg, current_deg), "forced"
             ep.stuck_moves += 1
         elif ep.phase == "learn":

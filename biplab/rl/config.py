@@ -77,6 +77,10 @@ class AgentConfig:
     stuck_seconds: float = 10.0
     # Whether execution-phase ticks also update Q (and apply forgetting); off: execution only reads.
     execution_updates_q: bool = False
+    # Execution: coming back to a state the episode has already left is a cycle of the lookup table (it can hold
+    # one when learning stopped exploring early); the joint is then moved on toward the goal, as the stuck rule
+    # does, and the move is counted as a stuck move.
+    break_cycles: bool = True
 
     def __post_init__(self) -> None:
         _one_of("algorithm", self.algorithm, ALGORITHM_NAMES)
