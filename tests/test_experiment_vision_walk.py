@@ -32,3 +32,28 @@ def test_short_vision_guided_walk_reaches_the_target_without_falling_or_touching
     # stands, and the estimate is forgotten then).
     errors = [np.hypot(*(g - t)) for g, t in goal.pairs]
     assert errors and max(errors) < 0.1
+
+
+def test_a_wrong_goal_estimate_is_given_up_after_standing_in_front_of_it():
+    """A reached target moves on within a second; standing 3 s at a remembered goal means the estimate was wrong."""
+    import biplab.sim as sim
+
+    env = sim.load(seed=0)
+    env.reset()
+    p = env.physics
+    for i, label in enumerate(p.object_positions()):
+        p.set_object_position(label, (-6.0, 2.0 * i))  # behind the robot: no detections
+    p.forward()
+
+    class Standing:
+        standing, search = True, False
+
+    walker = Standing()
+    goal = VisionGoal(rate_hz=5.0)
+    goal._recent.append(np.array([2.0, 0.5]))  # an estimate of something that is not the target
+    seen = []
+    for t in np.arange(0.0, 4.0, 0.1):
+        p.data.time = t  # the clock only: nothing moves
+        seen.append(goal(p, walker))
+    assert all(g is not None for g in seen[:30])  # remembered while standing up to 3 s ...
+    assert seen[-1] is None and walker.search  # ... then forgotten: search again

@@ -3,7 +3,9 @@
 Frames are rendered every ``1 / rate_hz`` s of simulated time (5 Hz by default), not every physics step. The target's
 world position is the median of its last few detections; it is remembered when the object leaves the view (it does
 on the final approach: the camera looks 15 deg down and sees the floor from about 1.2 m ahead). Until the target
-has been seen, the walker is asked to search by turning in place.
+has been seen, the walker is asked to search by turning in place. A reached target is moved on within a second, so
+standing longer than ``give_up_s`` in front of the remembered position means the estimate was wrong (another object
+taken for the target): it is forgotten and the search starts again.
 """
 
 from __future__ import annotations
@@ -23,11 +25,13 @@ class VisionGoal:
     """Callable ``(physics, walker) -> goal xy or None`` for ``biplab.sim.walk.run``."""
 
     def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
-                 memory: int = 3) -> None:
+                 memory: int = 3, give_up_s: float = 3.0) -> None:
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
         sim_camera.check_resolution(width, height)
         self.period_s = 1.0 / rate_hz
+        self.give_up_s = give_up_s
+        self._standing_since: float | None = None
         self.width, self.height = width, height
         self._recent: collections.deque = collections.deque(maxlen=memory)
         self._next_frame_s = 0.0
@@ -39,11 +43,19 @@ class VisionGoal:
         """Forget the target's position (it has been moved)."""
         self._recent.clear()
         self._next_frame_s = 0.0
+        self._standing_since = None
 
     def __call__(self, physics, walker) -> np.ndarray | None:
         now = physics.data.time
         if now + self.period_s < self._next_frame_s:  # simulated time went back: the episode was reset
             self.reset()
+        if walker.standing and self._recent:
+            self._standing_since = now if self._standing_since is None else self._standing_since
+            if now - self._standing_since > self.give_up_s:  # nothing was reached here: a wrong estimate
+                self._recent.clear()
+                self._standing_since = None
+        else:
+            self._standing_since = None
         if now >= self._next_frame_s:
             self._next_frame_s = now + self.period_s
             rgb, cam = sim_camera.render(physics, self.width, self.height)
