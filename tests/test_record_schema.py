@@ -1,6 +1,5 @@
 """The schema contract and batch validation: every refusal names the table and the column."""
 
-import ast
 import pathlib
 import subprocess
 import sys
@@ -13,6 +12,7 @@ import pytest
 import biplab.record
 from biplab.record import EpisodeBatch, MemorySink, schema
 from biplab.record.synthetic import synthetic_episode, synthetic_lookup, synthetic_run
+from _imports_helper import imports_of
 
 RECORD_DIR = pathlib.Path(biplab.record.__file__).parent
 
@@ -101,18 +101,10 @@ def test_lookup_validation():
     assert sink.frame("lookup").empty
 
 
-def _imports(path):
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            yield from (a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            yield node.module or ""
-
-
 def test_record_never_imports_simulator_vision_rl_or_rerun():
     banned = ("dm_control", "mujoco", "rerun", "biplab.sim", "biplab.vision", "biplab.rl", "cv2")
     for path in RECORD_DIR.glob("*.py"):
-        for name in _imports(path):
+        for name in imports_of(path):
             assert not name.startswith(banned), f"{path.name} imports {name}"
     code = ("import sys, biplab.record, biplab.record.synthetic; print(sorted(m for m in sys.modules "
             f"if m.startswith({banned!r})))")

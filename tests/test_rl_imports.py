@@ -1,29 +1,21 @@
 """biplab.rl stays pure: numpy and a few stdlib modules, never the simulator, vision or I/O libraries."""
 
-import ast
 import pathlib
 import subprocess
 import sys
 
 import biplab.rl
+from _imports_helper import imports_of
 
 RL_DIR = pathlib.Path(biplab.rl.__file__).parent
 ALLOWED = {"__future__", "copy", "dataclasses", "math", "typing", "numpy", "biplab"}
-
-
-def _imports(path: pathlib.Path):
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            yield from (alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            yield node.module or ""
 
 
 def test_rl_imports_only_numpy_stdlib_and_itself():
     files = sorted(RL_DIR.glob("*.py"))
     assert len(files) >= 6
     for path in files:
-        for name in _imports(path):
+        for name in imports_of(path):
             top = name.split(".")[0]
             assert top in ALLOWED, f"{path.name} imports {name}"
             if top == "biplab":

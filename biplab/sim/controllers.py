@@ -134,7 +134,7 @@ class OnlineControllers:
         self._gyro = int(m.sensor_adr[m.name2id("torso_gyro", "sensor")])
         self._touch = {leg: [int(m.sensor_adr[m.name2id(f"{leg}_touch_{c}", "sensor")])
                              for c in ("toe_out", "toe_in", "heel_out", "heel_in")] for leg in ("left", "right")}
-        self._actuator = {name: m.name2id(name, "actuator") for name in names}
+        self._actuator = [m.name2id(name, "actuator") for name in names]  # by joint column
         self.swing_scale = 1.0
         self._shift = [0.0, 0.0]
         self._prev_com = None
@@ -205,7 +205,7 @@ class OnlineControllers:
             if cfg.landing_orientation and 0 <= self._since_touch < cfg.landing_window_s / self.dt:
                 torque = data.actuator_force
                 for i, joint in enumerate((self._pitch[swing], self._roll[swing])):
-                    tau = -torque[self._actuator[physics.joint_names()[joint]]]
+                    tau = -torque[self._actuator[joint]]
                     self._landing[i] = landing_orientation_step(self._landing[i], tau, cfg.landing_damping_nms,
                                                                 cfg.landing_stiffness_nm, self.dt)
                     ref[joint] += math.degrees(self._landing[i])

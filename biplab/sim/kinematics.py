@@ -76,11 +76,6 @@ def to_paper(leg: str, geometric: np.ndarray) -> np.ndarray:
     return np.degrees(geometric) * _PAPER_SIGN[leg]
 
 
-def from_paper(leg: str, paper_deg: np.ndarray) -> np.ndarray:
-    """Convert paper-convention degrees (N, 5) for ``leg`` to geometric radians."""
-    return np.radians(paper_deg * _PAPER_SIGN[leg])
-
-
 def leg_ik_level_sole(leg: str, ankle_in_pelvis: np.ndarray, leg_yaw: np.ndarray, pelvis_rot: np.ndarray,
                       foot_yaw_world: np.ndarray) -> np.ndarray:
     """Return paper-convention degrees (N, 6: yaw, roll, hip, knee, ankle pitch, ankle roll) with a level sole.
