@@ -38,6 +38,8 @@ class VisionGoal:
         self.frames = 0
         self.detections: list = []  # (sim time, Detection) of the target, for inspection
         self.last_frame: list = []  # every Detection of the latest frame (all labels)
+        self.last_image = None  # the latest frame (H, W, 3 uint8) and its camera model, for recorders
+        self.last_camera = None
 
     def reset(self) -> None:
         """Forget the target's position (it has been moved)."""
@@ -60,6 +62,7 @@ class VisionGoal:
             self._next_frame_s = now + self.period_s
             rgb, cam = sim_camera.render(physics, self.width, self.height)
             self.frames += 1
+            self.last_image, self.last_camera = rgb, cam
             label = physics.target_label()  # the robot knows what it looks for, not where it is
             self.last_frame = locate(rgb, cam)
             seen = [d for d in self.last_frame if d.label == label]
