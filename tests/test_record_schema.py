@@ -19,7 +19,7 @@ RECORD_DIR = pathlib.Path(biplab.record.__file__).parent
 
 def test_required_tables_and_columns_present():
     required = {
-        "runs": "run_id status seed algorithm config started_at finished_at biplab_version heartbeat_at",
+        "runs": "run_id status seed algorithm config started_at finished_at biplab_version heartbeat_at rrd_path",
         "episodes": "run_id phase n_strides stride leg joint iterations total_reward mean_random duration_s "
                     "sim_time_s start_deg goal_deg reached_goal lookup_misses fell",
         "steps": "run_id phase n_strides stride leg joint iteration step sim_time_s state action next_state "
@@ -30,6 +30,7 @@ def test_required_tables_and_columns_present():
                 "zmp_inside_ratio fell",
         "detections": "run_id phase n_strides stride step label x0 y0 x1 y1 range_m bearing_deg est_x est_y "
                       "true_x true_y",
+        "checkpoints": "run_id n_strides phase stride next_step state",
     }
     for name, cols in required.items():
         assert set(cols.split()) == set(schema.TABLES[name].names), name
@@ -101,10 +102,13 @@ def test_lookup_validation():
     assert sink.frame("lookup").empty
 
 
-def test_record_never_imports_simulator_vision_rl_or_rerun():
+def test_record_never_imports_simulator_vision_rl_and_only_its_rerun_modules_import_rerun():
     banned = ("dm_control", "mujoco", "rerun", "biplab.sim", "biplab.vision", "biplab.rl", "cv2")
+    rerun_modules = {"rerun_sink.py", "rerun_layout.py"}
     for path in RECORD_DIR.glob("*.py"):
         for name in imports_of(path):
+            if path.name in rerun_modules and name.startswith("rerun"):
+                continue
             assert not name.startswith(banned), f"{path.name} imports {name}"
     code = ("import sys, biplab.record, biplab.record.synthetic; print(sorted(m for m in sys.modules "
             f"if m.startswith({banned!r})))")

@@ -18,6 +18,9 @@ from biplab.sim import body
 PAPER_STRIDES = (25, 50, 75, 100)
 
 
+MAX_STRIDES = 10_000  # per session: 2 x 10,000 strides of ~300 ticks fit the session's block of 10^7 tick numbers
+
+
 @dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
     """What one run of ``python -m biplab.record`` does (angles in degrees, times in seconds)."""
@@ -49,6 +52,9 @@ class ExperimentConfig:
         for n in strides:
             if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
                 raise ValueError(f"strides: every stride count must be a positive integer, got {n!r}")
+            if n > MAX_STRIDES:
+                raise ValueError(f"strides: at most {MAX_STRIDES} strides per session (each session numbers its "
+                                 f"ticks in a block of its own), got {n}")
         if len(set(strides)) != len(strides):
             raise ValueError(f"strides: stride counts must be distinct, got {strides!r}")
         object.__setattr__(self, "strides", strides)

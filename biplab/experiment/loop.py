@@ -24,19 +24,27 @@ rolls stay with the pattern generator and the balance controllers. A fall is cou
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
+import pickle
 import time
+import zlib
 
+import mujoco
 import numpy as np
 
 from biplab.experiment.config import ExperimentConfig
+from biplab.experiment.trace import StrideRecorder, scene_of
 from biplab.experiment.vision_goal import VisionGoal
-from biplab.record import EpisodeBatch, RunInfo
+from biplab.record import Checkpoint, EpisodeBatch, RunInfo
 from biplab.rl import JointAgent
 from biplab.sim import body, load, walker as walker_mod, zmp
-from biplab.sim.walk import TargetWatcher
+from biplab.sim.walk import REACH_M, TargetWatcher
 
 PHASES = ("learn", "execute")
+# Session i (0-based, in config.strides order) numbers its control ticks from i * STEP_BLOCK, so that every
+# session's steps are known without running the ones before it (sessions may run in parallel processes).
+STEP_BLOCK = 10_000_000
 
 
 @dataclasses.dataclass
@@ -50,6 +58,7 @@ class _Episode:
     start: float
     wall0: float
     steps: list = dataclasses.field(default_factory=list)
+    q_rows: list = dataclasses.field(default_factory=list)  # Q(state, .) before each step's update, per step
     held: float | None = None  # the goal, held once reached
     closed: bool = False  # its row has been written (a reached episode stays open, held, until its window ends)
 
@@ -57,10 +66,11 @@ class _Episode:
 class Session:
     """One stride-count setting: an environment, a walker and six fresh agents."""
 
-    def __init__(self, config: ExperimentConfig, n_strides: int, seed_seq: np.random.SeedSequence,
-                 run_id: str, sink, counters: dict) -> None:
-        """Build the session's environment, walker and agents from its own seed sequence."""
-        self.config, self.n_strides, self.run_id, self.sink = config, n_strides, run_id, sink
+    def __init__(self, config: ExperimentConfig, index: int, seed_seq: np.random.SeedSequence, run_id: str,
+                 sink) -> None:
+        """Build session ``index`` of ``config`` (its environment, walker and agents) from its own seed sequence."""
+        n_strides = config.strides[index]
+        self.config, self.index, self.n_strides, self.run_id, self.sink = config, index, n_strides, run_id, sink
         env_seed, *agent_seeds = seed_seq.spawn(1 + 2 * len(body.RL_JOINTS))
         self.env = load(seed=int(env_seed.generate_state(1)[0]), variant=config.variant)
         self.env.reset()
@@ -75,10 +85,16 @@ class Session:
                                                    np.random.default_rng(ss), name=f"{leg}_{joint}")
         self.goal_fn = VisionGoal(rate_hz=config.vision_rate_hz) if config.vision else None
         self.watcher = TargetWatcher(self.env, on_move=getattr(self.goal_fn, "reset", None))
-        self.counters = counters  # run-wide: the global control tick
+        self.step = index * STEP_BLOCK  # the next control tick's number (steps.step)
+        self.stride_base = 2 * sum(config.strides[:index])  # strides of the sessions before, for the stride timeline
+        self.tracing = bool(getattr(sink, "wants_trace", False))
         self.falls = 0
+        self.done: tuple[str, int] | None = None  # (phase, stride) of the last stride written
+        self.iterations = {phase: {} for phase in PHASES}  # phase -> joint -> iterations per episode
+        self.wall = {phase: 0.0 for phase in PHASES}  # wall-clock seconds spent in each phase's strides
         self._carried = None  # joint references of a tick computed at the end of the previous stride
         self._prev_vel = self.physics.center_of_mass_velocity()
+        self._frames_seen = 0
 
     # --- the walk ---------------------------------------------------------------------------------------------
     def _goal(self):
@@ -86,18 +102,27 @@ class Session:
             return self.physics.target_position()[:2]
         return self.goal_fn(self.physics, self.walker)
 
-    def _zmp(self) -> tuple[float, float, bool | None]:
+    def _zmp(self) -> tuple[float, float, bool | None, np.ndarray, np.ndarray]:
+        """The cart-table ZMP (x, y), whether it is inside the support polygon, the CoM and the polygon."""
         vel = self.physics.center_of_mass_velocity()
-        p = zmp.cart_table_zmp(self.physics.center_of_mass(), (vel - self._prev_vel) / self.dt)
+        com = self.physics.center_of_mass()
+        p = zmp.cart_table_zmp(com, (vel - self._prev_vel) / self.dt)
         self._prev_vel = vel
         hull = self.physics.support_polygon()
         if len(hull) == 0:
-            return math.nan, math.nan, None
-        return float(p[0]), float(p[1]), bool(len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0)
+            return math.nan, math.nan, None, com, hull
+        return float(p[0]), float(p[1]), bool(len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0), com, hull
 
     def run_stride(self, phase: str, stride: int) -> dict:
         """Walk until each leg has swung once with its agents in charge; write the stride; return its gait row."""
         physics, walker = self.physics, self.walker
+        wall0 = time.perf_counter()
+        rec = StrideRecorder(self.stride_base + (self.n_strides if phase == "execute" else 0) + stride) \
+            if self.tracing else None
+        if rec is not None:
+            if stride == 1:
+                rec.event(self.step, physics.data.time, f"session {self.n_strides}: {phase} phase begins")
+            rec.event(self.step, physics.data.time, f"session {self.n_strides}: {phase} stride {stride}")
         done_legs: set[str] = set()
         episodes_rows, q_rows, det_rows = [], [], []
         fell_in_stride = False
@@ -130,9 +155,12 @@ class Session:
                     start = float(physics.joint_angle_array()[idx])
                     self.agents[(leg, joint)].begin_episode(start - goal, 0.0, phase)  # goal-relative angle
                     open_eps[joint] = _Episode(leg, joint, idx, goal, start, time.perf_counter())
+            goals = np.array(ref, dtype=float) if rec is not None else None  # the pattern's reference
             angles = physics.joint_angle_array()
             decisions = {}
             for joint, ep in open_eps.items():
+                if goals is not None:
+                    goals[ep.index] = ep.goal
                 if ep.held is not None:
                     ref[ep.index] = ep.held
                     continue
@@ -140,11 +168,11 @@ class Session:
                 decisions[joint] = d
                 ref[ep.index] = angles[ep.index] + d.increment_deg
             ts = self.env.step(ref)
-            step_no = self.counters["step"]
-            self.counters["step"] += 1
+            step_no = self.step
+            self.step += 1
             plan_tick += 1
             ticks += 1
-            zx, zy, zin = self._zmp()
+            zx, zy, zin, com, hull = self._zmp()
             inside += bool(zin)
             angles = physics.joint_angle_array()
             for joint, d in decisions.items():
@@ -153,13 +181,20 @@ class Session:
                 ep.steps.append((len(ep.steps), step_no, physics.data.time, d.state, d.action, tr.next_state,
                                  float(angles[ep.index]), ep.goal, tr.reward, d.random_value, d.explored,
                                  tr.q_value, zx, zy, zin))
+                ep.q_rows.append(d.q_values)
+                if rec is not None and d.forced:
+                    rec.event(step_no, physics.data.time, f"stuck rule moved {ep.leg} {joint} on", "WARN")
                 if tr.reached_goal:
                     ep.held = ep.goal
                     self._close({joint: ep}, phase, stride, episodes_rows, q_rows, fell=False, keep=open_eps)
-            self._detections(phase, stride, step_no, det_rows)
+            if rec is not None:
+                rec.tick(step_no, physics, ref, goals, com, (zx, zy), hull)
+            self._detections(phase, stride, step_no, det_rows, rec)
             if ts.last():  # a fall: end the step's episodes, count it, start again from the start pose
                 self.falls += 1
                 fell_in_stride = True
+                if rec is not None:
+                    rec.event(step_no, physics.data.time, f"fell (fall {self.falls} of this session); reset", "WARN")
                 self._close(open_eps, phase, stride, episodes_rows, q_rows, fell=True)
                 if schedule:  # a stride's step: its joints' episodes end here, opened or not
                     for joint in schedule["windows"]:
@@ -173,9 +208,18 @@ class Session:
                 self._prev_vel = physics.center_of_mass_velocity()
                 plan, open_eps, schedule = walker.plan, {}, {}
                 continue
+            moved = len(self.watcher.stop_distances)
             self.watcher.update(walker)
+            if rec is not None and len(self.watcher.stop_distances) > moved:
+                dist = self.watcher.stop_distances[-1]
+                rec.event(step_no, physics.data.time, f"stopped {dist:.2f} m from the target "
+                          f"({'reached' if dist <= REACH_M else 'not reached'}); the target moved")
         gait = self._gait_row(phase, stride, inside / max(ticks, 1), fell_in_stride)
-        self._write(phase, stride, episodes_rows, q_rows, det_rows, gait)
+        for row in episodes_rows:
+            self.iterations[phase].setdefault(row["joint"], []).append(row["iterations"])
+        self.wall[phase] += time.perf_counter() - wall0
+        self.done = (phase, stride)
+        self._write(phase, stride, episodes_rows, q_rows, det_rows, gait, rec)
         return gait
 
     def _schedule(self, plan, done_legs: set, step_length: float) -> dict:
@@ -206,12 +250,13 @@ class Session:
                                       sim_time_s=float(self.physics.data.time), start_deg=ep.start,
                                       goal_deg=ep.goal, reached_goal=summary.reached_goal,
                                       lookup_misses=summary.lookup_misses, fell=fell,
-                                      _steps=[dict(key, **dict(zip(_STEP_FIELDS, row))) for row in ep.steps]))
+                                      _steps=[dict(key, **dict(zip(_STEP_FIELDS, row))) for row in ep.steps],
+                                      _q=ep.q_rows))
             q = agent.q_table
             states, actions = np.meshgrid(np.arange(q.shape[0]), np.arange(q.shape[1]), indexing="ij")
-            q_rows.append(dict(phase=[phase] * q.size, n_strides=[self.n_strides] * q.size, stride=[stride] * q.size,
-                               leg=[ep.leg] * q.size, joint=[joint] * q.size, state=states.ravel().tolist(),
-                               action=actions.ravel().tolist(), q=q.ravel().tolist()))
+            q_rows.append(dict(phase=[phase] * q.size, n_strides=np.full(q.size, self.n_strides),
+                               stride=np.full(q.size, stride), leg=[ep.leg] * q.size, joint=[joint] * q.size,
+                               state=states.ravel(), action=actions.ravel(), q=q.ravel().copy()))
 
     def _empty_episode(self, leg, joint, phase, stride, episodes_rows, q_rows) -> None:
         """Record a joint whose episode never opened because the robot fell first (0 iterations)."""
@@ -222,9 +267,9 @@ class Session:
         self._close({joint: ep}, phase, stride, episodes_rows, q_rows, fell=True)
         episodes_rows[-1]["reached_goal"] = False  # the episode never opened
 
-    def _detections(self, phase, stride, step_no, det_rows) -> None:
+    def _detections(self, phase, stride, step_no, det_rows, rec) -> None:
         g = self.goal_fn
-        if g is None or g.frames == getattr(self, "_frames_seen", 0):
+        if g is None or g.frames == self._frames_seen:
             return
         self._frames_seen = g.frames
         truth = self.physics.object_positions()
@@ -234,6 +279,8 @@ class Session:
                                  x0=float(d.bbox[0]), y0=float(d.bbox[1]), x1=float(d.bbox[2]), y1=float(d.bbox[3]),
                                  range_m=d.range_m, bearing_deg=d.bearing_deg, est_x=d.position_world[0],
                                  est_y=d.position_world[1], true_x=float(t[0]), true_y=float(t[1])))
+        if rec is not None and g.last_image is not None:
+            rec.frame(step_no, float(self.physics.data.time), g.last_image, g.last_camera, g.last_frame)
 
     def _gait_row(self, phase, stride, zmp_ratio, fell) -> dict:
         p = self.physics
@@ -243,12 +290,21 @@ class Session:
                     distance_to_target=p.distance_to_target(), objects_reached=self.watcher.reached,
                     zmp_inside_ratio=zmp_ratio, fell=fell)
 
-    def _write(self, phase, stride, episodes_rows, q_rows, det_rows, gait) -> None:
+    def _write(self, phase, stride, episodes_rows, q_rows, det_rows, gait, rec) -> None:
+        """Send the stride to the sink as one batch, with the lookup tables after the last learning stride and
+        the session's checkpoint (so the rows and the state to go on from them commit together)."""
         steps = [s for e in episodes_rows for s in e.pop("_steps")]
-        q_values = {k: [v for part in q_rows for v in part[k]] for k in q_rows[0]} if q_rows else None
+        step_q = [q for e in episodes_rows for q in e.pop("_q")]
+        q_values = {k: _concat([part[k] for part in q_rows]) for k in q_rows[0]} if q_rows else None
+        lookup = self.lookup_rows() if phase == "learn" and stride == self.n_strides else None
+        n_actions = next(iter(self.agents.values())).q_table.shape[1]
+        if rec is not None:
+            rec.step_q = step_q
         self.sink.write_episode(EpisodeBatch(
             self.run_id, episodes=_columns(episodes_rows), steps=_columns(steps, _STEP_COLUMNS),
-            q_values=q_values, gait=_columns([gait]), detections=_columns(det_rows, _DET_COLUMNS)))
+            q_values=q_values, gait=_columns([gait]), detections=_columns(det_rows, _DET_COLUMNS), lookup=lookup,
+            checkpoint=Checkpoint(self.n_strides, phase, stride, self.step, self.checkpoint()),
+            trace=rec.finish(n_actions) if rec is not None else None))
         self.last_episodes = episodes_rows
 
     def lookup_rows(self) -> dict:
@@ -260,6 +316,59 @@ class Session:
                                  action=int(entry.action), next_state=int(entry.next_state),
                                  q_value=float(entry.q_value)))
         return _columns(rows, ("n_strides", "leg", "joint", "state", "action", "next_state", "q_value"))
+
+    # --- checkpoints ------------------------------------------------------------------------------------------
+    _RESTORED = ("walker", "agents", "goal_fn", "watcher", "step", "falls", "done", "iterations", "wall",
+                 "_carried", "_prev_vel", "_frames_seen")
+
+    def checkpoint(self) -> bytes:
+        """Everything the session needs to go on from here, as bytes: the walker, the agents (Q and lookup tables,
+        generators), the vision goal's memory, the target watcher, the counters, the task's random state and the
+        whole MuJoCo state (``mjData``, warm starts included, so the continuation is bit-identical)."""
+        buf = io.BytesIO()
+        pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
+        shared = {id(self.env): "env", id(self.physics): "physics", id(self.sink): "sink"}
+        pickler.persistent_id = lambda obj: shared.get(id(obj))
+        env = self.env
+        pickler.dump(dict({k: getattr(self, k) for k in self._RESTORED}, mjdata=self.physics.data.ptr,
+                          env_counters=(env._step_count, env._reset_next_step),
+                          task_random=env.task.random.get_state()))
+        return zlib.compress(buf.getvalue(), 1)
+
+    def restore(self, state: bytes) -> None:
+        """Continue from ``checkpoint()`` bytes of a session built from the same config, index and seed."""
+        shared = {"env": self.env, "physics": self.physics, "sink": self.sink}
+        try:
+            unpickler = pickle.Unpickler(io.BytesIO(zlib.decompress(state)))
+            unpickler.persistent_load = shared.__getitem__
+            saved = unpickler.load()
+        except Exception as exc:  # a checkpoint of another biplab version, or damaged bytes
+            raise ValueError(f"the checkpoint of session {self.n_strides} cannot be read by this biplab "
+                             f"({type(exc).__name__}: {exc})") from exc
+        for key in self._RESTORED:
+            setattr(self, key, saved[key])
+        mujoco.mj_copyData(self.physics.data.ptr, self.physics.model.ptr, saved["mjdata"])
+        self.env._step_count, self.env._reset_next_step = saved["env_counters"]
+        self.env.task.random.set_state(saved["task_random"])
+
+    def strides_left(self):
+        """The (phase, stride) pairs still to walk, in order."""
+        todo = [(phase, k) for phase in PHASES for k in range(1, self.n_strides + 1)]
+        return todo if self.done is None else todo[todo.index(self.done) + 1:]
+
+    def summary(self) -> list[dict]:
+        """The session's summary rows, one per joint."""
+        it, n = self.iterations, self.n_strides
+        rows = []
+        for joint in self.config.joint_order:
+            learn, execute = it["learn"].get(joint, []), it["execute"].get(joint, [])
+            rows.append(dict(n_strides=n, joint=joint, learn_first=float(np.mean(learn[:10])) if learn else math.nan,
+                             learn_last=float(np.mean(learn[-10:])) if learn else math.nan,
+                             execute_median=float(np.median(execute)) if execute else math.nan,
+                             falls=self.falls, objects_reached=self.watcher.reached,
+                             learn_wall_per_stride_s=self.wall["learn"] / n,
+                             execute_wall_per_stride_s=self.wall["execute"] / n))
+        return rows
 
 
 # Each joint's episode window within the swing (fractions from lift-off to touch-down), by its place in
@@ -282,32 +391,52 @@ def _columns(rows: list[dict], names: tuple[str, ...] | None = None) -> dict:
     return {n: [r[n] for r in rows] for n in names}
 
 
-def run(config: ExperimentConfig, sink, run_id: str, progress=None) -> list[dict]:
-    """Run every session of ``config`` into ``sink`` as run ``run_id``; return the summary rows."""
-    sink.start_run(RunInfo(run_id, config.seed, config.algorithm, config.to_dict()))
-    root = np.random.SeedSequence(config.seed)
-    counters = {"step": 0}
-    summary = []
-    for n, seq in zip(config.strides, root.spawn(len(config.strides))):
-        session = Session(config, n, seq, run_id, sink, counters)
-        iterations = {phase: {} for phase in PHASES}
-        wall = {}
-        for phase in PHASES:
-            t0 = time.perf_counter()
-            for stride in range(1, n + 1):
-                session.run_stride(phase, stride)
-                for row in session.last_episodes:
-                    iterations[phase].setdefault(row["joint"], []).append(row["iterations"])
-                if progress is not None:
-                    progress(n, phase, stride)
-            wall[phase] = (time.perf_counter() - t0) / n
-            if phase == "learn":
-                sink.write_lookup(run_id, session.lookup_rows())
-        for joint in config.joint_order:
-            learn, execute = iterations["learn"].get(joint, []), iterations["execute"].get(joint, [])
-            summary.append(dict(n_strides=n, joint=joint, learn_first=float(np.mean(learn[:10])),
-                                learn_last=float(np.mean(learn[-10:])), execute_median=float(np.median(execute)),
-                                falls=session.falls, objects_reached=session.watcher.reached,
-                                learn_wall_per_stride_s=wall["learn"], execute_wall_per_stride_s=wall["execute"]))
+def _concat(parts: list):
+    if isinstance(parts[0], np.ndarray):
+        return np.concatenate(parts)
+    return [v for part in parts for v in part]
+
+
+def run_session(config: ExperimentConfig, index: int, sink, run_id: str, progress=None,
+                checkpoint: Checkpoint | None = None) -> list[dict]:
+    """Run (or, from ``checkpoint``, continue) session ``index`` of ``config`` into ``sink``; return its summary."""
+    seq = np.random.SeedSequence(config.seed).spawn(len(config.strides))[index]
+    session = Session(config, index, seq, run_id, sink)
+    if checkpoint is not None:
+        session.restore(checkpoint.state)
+    for phase, stride in session.strides_left():
+        session.run_stride(phase, stride)
+        if progress is not None:
+            progress(session.n_strides, phase, stride)
+    return session.summary()
+
+
+def committed_steps(config: ExperimentConfig, checkpoints: dict) -> list[tuple[int, int]]:
+    """The inclusive step ranges of the strides recorded up to each session's checkpoint."""
+    return [(i * STEP_BLOCK, checkpoints[n].next_step - 1 if n in checkpoints else i * STEP_BLOCK - 1)
+            for i, n in enumerate(config.strides)]
+
+
+def run(config: ExperimentConfig, sink, run_id: str, progress=None, *, jobs: int = 1,
+        resume: dict | None = None, rrd_path: str | None = None) -> list[dict]:
+    """Run every session of ``config`` into ``sink`` as run ``run_id``; return the summary rows.
+
+    ``jobs`` > 1 runs the sessions in that many processes, this one writing everything they produce to ``sink``;
+    ``resume`` (stride count -> Checkpoint, as read from the database) continues an interrupted run instead.
+    """
+    info = RunInfo(run_id, config.seed, config.algorithm, config.to_dict(), rrd_path=rrd_path)
+    if resume is None:
+        sink.start_run(info)
+    else:
+        sink.resume_run(info, committed_steps(config, resume))
+    resume = resume or {}
+    sink.write_scene(run_id, scene_of(load(variant=config.variant).physics))
+    indices = range(len(config.strides))
+    if jobs > 1 and len(config.strides) > 1:
+        from biplab.experiment.parallel import run_sessions
+
+        rows = run_sessions(config, sink, run_id, progress, jobs, resume)
+    else:
+        rows = [run_session(config, i, sink, run_id, progress, resume.get(config.strides[i])) for i in indices]
     sink.finish_run(run_id, "complete")
-    return summary
+    return [r for session_rows in rows for r in session_rows]

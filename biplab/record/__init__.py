@@ -1,6 +1,10 @@
-"""Recording: the schema shared with analysis, the Sink protocol and its in-memory, DuckDB and fan-out sinks."""
+"""Recording: the schema shared with analysis, the Sink protocol and its in-memory, DuckDB, Rerun and fan-out sinks.
 
-from biplab.record.batch import EpisodeBatch, RunInfo
+``RerunSink`` lives in ``biplab.record.rerun_sink`` and is not imported here (rerun is heavy and analysis, which
+imports this package, never needs it).
+"""
+
+from biplab.record.batch import Checkpoint, EpisodeBatch, RunInfo
 from biplab.record.duckdb_sink import (
     DatabaseLockedError,
     DuckDBSink,
@@ -18,10 +22,11 @@ from biplab.record.sinks import (
     RunExistsError,
     RunStateError,
     Sink,
+    UnknownRunError,
 )
 
 __all__ = [
-    "SCHEMA_VERSION", "TABLES", "schema_markdown", "RunInfo", "EpisodeBatch", "Sink", "MemorySink", "DuckDBSink",
+    "SCHEMA_VERSION", "TABLES", "schema_markdown", "RunInfo", "Checkpoint", "EpisodeBatch", "Sink", "MemorySink", "DuckDBSink",
     "FanOutSink", "connect_readonly", "RecordError", "RunExistsError", "RunStateError", "DuplicateRowsError",
-    "NotADatabaseError", "DatabaseLockedError", "SchemaVersionError", "UnwritablePathError",
+    "NotADatabaseError", "DatabaseLockedError", "SchemaVersionError", "UnwritablePathError", "UnknownRunError",
 ]

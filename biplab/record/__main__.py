@@ -1,27 +1,41 @@
-"""``python -m biplab.record``: run the paper's experiment and append it to ``DIR/biplab.duckdb`` (the main job).
+"""``python -m biplab.record``: run the paper's experiment into ``DIR/biplab.duckdb`` and ``DIR/runs/<run_id>.rrd``.
 
     python -m biplab.record [--strides 25 50 75 100] [--seed S] [--algorithm NAME] [--config FILE.toml]
-                            [--out DIR] [--no-vision]
+                            [--out DIR] [--no-vision] [--no-rerun] [--jobs N] [--run-id ID]
+    python -m biplab.record --resume RUN_ID [--out DIR] [--jobs N]
 
-The configuration is resolved and validated before anything is written; a bad value names its field and exits 2.
-A progress bar per session goes to stderr; a summary table per stride count and joint ends the run.
+The configuration is resolved and validated before anything is written; a bad value names its field and exits 2,
+as do an output directory that cannot be written, a file that is not a DuckDB database, a database another
+process holds, a run id that exists already, and an unknown or complete run for ``--resume``. Progress goes to
+stderr; a summary table per stride count and joint ends the run. A crash (even SIGKILL) keeps every stride
+written before it: ``--resume RUN_ID`` goes on from there, and the finished tables equal an uninterrupted run's.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import pathlib
+import re
 import sys
 import time
 import uuid
 
 from biplab import cli
 
+_RUN_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+
 
 def _progress(stream=sys.stderr):
-    state = {"key": None, "t0": time.perf_counter()}
+    """A progress display: one bar per session, or one line of every session's state when they run in parallel."""
+    state = {"key": None, "t0": time.perf_counter(), "all": {}}
 
     def show(n: int, phase: str, stride: int) -> None:
+        state["all"][n] = (phase, stride)
+        if len(state["all"]) > 1 and state["parallel"]:
+            line = " | ".join(f"{k}: {p[:5]} {s}/{k}" for k, (p, s) in sorted(state["all"].items()))
+            stream.write(f"\r  {line}  {time.perf_counter() - state['t0']:6.1f} s")
+            stream.flush()
+            return
         if state["key"] != n:
             if state["key"] is not None:
                 stream.write("\n")
@@ -33,9 +47,9 @@ def _progress(stream=sys.stderr):
                      f"{time.perf_counter() - state['t0']:6.1f} s")
         stream.flush()
 
+    state["parallel"] = False
+    show.state = state
     return show
-
-
 def summary_table(rows: list[dict]) -> str:
     """Format the per-(stride count, joint) summary as a text table."""
     head = f"{'strides':>7} {'joint':<6} {'learn first':>11} {'learn last':>10} {'exec median':>11} " \
@@ -59,43 +73,99 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", default=None, metavar="FILE.toml", help="experiment config (TOML)")
     parser.add_argument("--out", default="data", metavar="DIR", help="output directory (default: data/)")
     parser.add_argument("--no-vision", action="store_true", help="walk to the target's true position")
+    parser.add_argument("--no-rerun", action="store_true", help="DuckDB only: no Rerun recording")
+    parser.add_argument("--jobs", type=cli.positive_int, default=1, metavar="N",
+                        help="run the sessions in N processes (default 1)")
+    parser.add_argument("--run-id", default=None, metavar="ID", help="name the run (default: time, seed, random)")
+    parser.add_argument("--resume", default=None, metavar="RUN_ID",
+                        help="continue an interrupted run from its last recorded stride")
     args = parser.parse_args(argv)
 
     from biplab.experiment.config import ExperimentConfig
 
-    overrides = dict(strides=tuple(args.strides) if args.strides else None, seed=args.seed,
-                     algorithm=args.algorithm, vision=False if args.no_vision else None)
-    try:
-        if args.config:
-            config = ExperimentConfig.from_toml(args.config, **overrides)
-        else:
-            config = ExperimentConfig.from_mapping({}, **overrides)
-    except (ValueError, TypeError) as exc:
-        parser.error(str(exc))
+    if args.resume is not None:
+        given = [f"--{k.replace('_', '-')}" for k in ("strides", "seed", "algorithm", "config", "run_id")
+                 if getattr(args, k) is not None] + [f for f, on in (("--no-vision", args.no_vision),
+                                                                    ("--no-rerun", args.no_rerun)) if on]
+        if given:
+            parser.error(f"--resume continues a run with its recorded config; {', '.join(given)} cannot be given")
+        config = None
+    else:
+        overrides = dict(strides=tuple(args.strides) if args.strides else None, seed=args.seed,
+                         algorithm=args.algorithm, vision=False if args.no_vision else None)
+        try:
+            if args.config:
+                config = ExperimentConfig.from_toml(args.config, **overrides)
+            else:
+                config = ExperimentConfig.from_mapping({}, **overrides)
+        except (ValueError, TypeError) as exc:
+            parser.error(str(exc))
+    for flag, run_id in (("--run-id", args.run_id), ("--resume", args.resume)):
+        if run_id is not None and not _RUN_ID.match(run_id):
+            parser.error(f"{flag} {run_id!r}: a run id is 1-100 letters, digits, '.', '_' or '-', "
+                         f"starting with a letter or digit")
 
     from biplab.experiment import loop
-    from biplab.record import DuckDBSink, RecordError
+    from biplab.record import DuckDBSink, FanOutSink, RecordError
+    from biplab.record import rerun_layout
 
     out = pathlib.Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         parser.error(f"--out {str(out)!r} cannot be created: {exc.strerror or exc}")
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    run_id = f"{stamp}-s{config.seed}-{uuid.uuid4().hex[:6]}"
     try:
-        sink = DuckDBSink(out / "biplab.duckdb")
+        db = DuckDBSink(out / "biplab.duckdb")
     except (RecordError, ValueError) as exc:
         parser.error(str(exc))
+    resume = None
+    try:
+        if args.resume is not None:
+            run_id = args.resume
+            row = db.run_row(run_id)
+            if row is None:
+                raise ValueError(f"--resume: no run {run_id!r} in {db.path}")
+            if row["status"] == "complete":
+                raise ValueError(f"--resume: run {run_id!r} is complete; there is nothing to resume")
+            config = ExperimentConfig.from_mapping(_json(row["config"]))
+            resume = db.checkpoints(run_id)
+            rrd = row["rrd_path"]
+        else:
+            stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+            run_id = args.run_id or f"{stamp}-s{config.seed}-{uuid.uuid4().hex[:6]}"
+            rrd = None if args.no_rerun else rerun_layout.rrd_relpath(run_id)
+            if db.run_row(run_id) is not None:
+                raise ValueError(f"--run-id: run {run_id!r} exists already in {db.path}")
+            if rrd is not None and (out / rrd).exists():
+                raise ValueError(f"--run-id: a recording {out / rrd} exists already")
+        sinks = [db]
+        if rrd is not None:
+            from biplab.record.rerun_sink import RerunSink
+
+            sinks.insert(0, RerunSink(out))  # Rerun first: the recording holds every stride DuckDB commits
+        sink = FanOutSink(*sinks) if len(sinks) > 1 else db
+    except (RecordError, ValueError) as exc:
+        db.close()
+        parser.error(str(exc))
     t0 = time.perf_counter()
-    print(f"run {run_id}: strides {list(config.strides)}, algorithm {config.algorithm}, seed {config.seed}",
-          file=sys.stderr)
+    verb = "resuming" if resume is not None else "run"
+    print(f"{verb} {run_id}: strides {list(config.strides)}, algorithm {config.algorithm}, seed {config.seed}"
+          + (f", {args.jobs} jobs" if args.jobs > 1 else ""), file=sys.stderr)
+    progress = _progress()
+    progress.state["parallel"] = args.jobs > 1
     with sink:
-        summary = loop.run(config, sink, run_id, progress=_progress())
+        summary = loop.run(config, sink, run_id, progress=progress, jobs=args.jobs, resume=resume, rrd_path=rrd)
     print(file=sys.stderr)
     print(summary_table(summary))
-    print(f"run {run_id} complete in {time.perf_counter() - t0:.1f} s -> {out / 'biplab.duckdb'}")
+    where = f"{out / 'biplab.duckdb'}" + (f" and {out / rrd}" if rrd else "")
+    print(f"run {run_id} complete in {time.perf_counter() - t0:.1f} s -> {where}")
     return 0
+
+
+def _json(text: str) -> dict:
+    import json
+
+    return json.loads(text)
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import functools
 import json
 from typing import Any, Mapping
 
@@ -34,6 +35,7 @@ class RunInfo:
     config: Mapping[str, Any]
     started_at: _dt.datetime = dataclasses.field(default_factory=utc_now)
     biplab_version: str = biplab.__version__
+    rrd_path: str | None = None  # the run's Rerun recording, relative to the database's directory
 
     def __post_init__(self):
         if not isinstance(self.run_id, str) or not self.run_id.strip():
@@ -62,9 +64,27 @@ def _keys(table: pa.Table, names: tuple[str, ...]) -> set[tuple]:
 
 
 @dataclasses.dataclass(frozen=True)
+class Checkpoint:
+    """A session's state after its last committed stride (opaque bytes the experiment loop reads back)."""
+
+    n_strides: int
+    phase: str
+    stride: int
+    next_step: int
+    state: bytes
+
+    def columns(self) -> dict:
+        """The checkpoints table's row, as columns."""
+        return dict(n_strides=[self.n_strides], phase=[self.phase], stride=[self.stride],
+                    next_step=[self.next_step], state=[self.state])
+
+
+@dataclasses.dataclass(frozen=True)
 class EpisodeBatch:
-    """One episode's rows, written in one transaction: its episodes row(s), steps and end-of-episode Q matrix,
-    plus the gait row and detections of a stride when this episode ends one (None when absent)."""
+    """One stride's rows, written in one transaction: its episodes rows, steps and end-of-episode Q matrices,
+    and the stride's gait row and detections; with the last learning stride, the session's lookup tables; and
+    the session's checkpoint after the stride (None when absent). ``trace`` is the stride tick by tick, for
+    recorders that show it (not a table)."""
 
     run_id: str
     episodes: Rows
@@ -72,8 +92,20 @@ class EpisodeBatch:
     q_values: Rows
     gait: Rows | None = None
     detections: Rows | None = None
+    lookup: Rows | None = None
+    checkpoint: Checkpoint | None = None
+    trace: Any = None  # biplab.record.trace.StrideTrace
+
+    @functools.cached_property
+    def _validated(self) -> dict[str, pa.Table]:
+        return self._validate()
 
     def tables(self) -> dict[str, pa.Table]:
+        """Every present table validated against the schema (run_id filled), keyed by table name; ValueError
+        names the first problem (validated once; later calls return the same tables)."""
+        return self._validated
+
+    def _validate(self) -> dict[str, pa.Table]:
         """Every present table validated against the schema (run_id filled), keyed by table name; ValueError
         names the first problem: a bad column, no episodes row, or rows of an episode/stride not in the batch."""
         out: dict[str, pa.Table] = {}
@@ -81,6 +113,10 @@ class EpisodeBatch:
             rows = getattr(self, name)
             if rows is not None:
                 out[name] = validate_rows(name, rows, self.run_id)
+        if self.lookup is not None:
+            out["lookup"] = lookup_table(self.run_id, self.lookup)
+        if self.checkpoint is not None:
+            out["checkpoints"] = validate_rows("checkpoints", self.checkpoint.columns(), self.run_id)
         episodes = out["episodes"]
         if episodes.num_rows == 0:
             raise ValueError("episodes: a batch needs at least one episodes row")
@@ -118,4 +154,4 @@ def check_final_status(status: str) -> str:
     return status
 
 
-__all__ = ["RunInfo", "EpisodeBatch", "lookup_table", "check_final_status", "utc_now", "Rows"]
+__all__ = ["RunInfo", "Checkpoint", "EpisodeBatch", "lookup_table", "check_final_status", "utc_now", "Rows"]

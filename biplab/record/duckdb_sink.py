@@ -15,9 +15,9 @@ import duckdb
 import pyarrow as pa
 
 import biplab
-from biplab.record.batch import EpisodeBatch, Rows, RunInfo, check_final_status, lookup_table, utc_now
-from biplab.record.schema import EPISODE_TABLES, SCHEMA_VERSION, TABLES, ddl_statements
-from biplab.record.sinks import BaseSink, DuplicateRowsError, RecordError, RunExistsError
+from biplab.record.batch import Checkpoint, EpisodeBatch, Rows, RunInfo, check_final_status, lookup_table, utc_now
+from biplab.record.schema import EPISODE_TABLES, SCHEMA_VERSION, TABLES, UPGRADES, UPGRADABLE_FROM, ddl_statements
+from biplab.record.sinks import BaseSink, DuplicateRowsError, RecordError, RunExistsError, RunStateError, UnknownRunError
 
 STORAGE_CONFIG = {"storage_compatibility_version": "v1.5.0"}
 # Bytes 8..12 of every DuckDB database file.
@@ -82,18 +82,24 @@ def _connect(path: pathlib.Path, read_only: bool) -> duckdb.DuckDBPyConnection:
     return con
 
 
-def _check_schema(con: duckdb.DuckDBPyConnection, path: pathlib.Path) -> None:
+def _file_version(con: duckdb.DuckDBPyConnection, path: pathlib.Path) -> str:
     tables = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
     if "meta" not in tables:
         raise SchemaVersionError(f"{path} is a DuckDB database but not a biplab one (no meta table; "
                                  f"tables: {sorted(tables)})")
     rows = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchall()
-    row = rows[0] if rows else None
-    if row is None:
+    if not rows:
         raise SchemaVersionError(f"{path}: meta has no schema_version")
-    if row[0] != str(SCHEMA_VERSION):
-        raise SchemaVersionError(f"{path} has schema version {row[0]}; this biplab reads and writes version "
-                                 f"{SCHEMA_VERSION}")
+    return rows[0][0]
+
+
+def _check_schema(con: duckdb.DuckDBPyConnection, path: pathlib.Path) -> None:
+    version = _file_version(con, path)
+    if version != str(SCHEMA_VERSION):
+        hint = (" (python -m biplab.record upgrades it when it next records into the file)"
+                if version in {str(v) for v in UPGRADABLE_FROM} else "")
+        raise SchemaVersionError(f"{path} has schema version {version}; this biplab reads and writes version "
+                                 f"{SCHEMA_VERSION}{hint}")
     cols = con.execute(
         "SELECT table_name, list(column_name ORDER BY column_index) FROM duckdb_columns() "
         "WHERE schema_name = 'main' GROUP BY table_name").fetchall()
@@ -125,6 +131,7 @@ class DuckDBSink(BaseSink):
     def __init__(self, path: str | os.PathLike):
         super().__init__()
         self.path = pathlib.Path(path)
+        self.upgraded_from: int | None = None  # the schema version the file had, when this sink upgraded it
         _check_file(self.path)
         _check_writable(self.path)
         self._con = _connect(self.path, read_only=False)
@@ -159,6 +166,15 @@ class DuckDBSink(BaseSink):
                     ("biplab_version", biplab.__version__)]
             con.executemany("INSERT INTO meta VALUES (?, ?)", meta)
             con.commit()
+        version = _file_version(con, self.path)
+        if version in {str(v) for v in UPGRADABLE_FROM}:
+            con.begin()
+            for old in range(int(version), SCHEMA_VERSION):
+                for stmt in UPGRADES[old]:
+                    con.execute(stmt)
+            con.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", [str(SCHEMA_VERSION)])
+            con.commit()
+            self.upgraded_from = int(version)
         _check_schema(con, self.path)
 
     @property
@@ -174,9 +190,37 @@ class DuckDBSink(BaseSink):
         if con.execute("SELECT 1 FROM runs WHERE run_id = ?", [run.run_id]).fetchall():
             raise RunExistsError(f"run {run.run_id!r} already exists in {self.path}")
         con.execute(
-            "INSERT INTO runs VALUES (?, 'running', ?, ?, ?, ?, NULL, ?, ?)",
+            "INSERT INTO runs VALUES (?, 'running', ?, ?, ?, ?, NULL, ?, ?, ?)",
             [run.run_id, run.seed, run.algorithm, run.config_json(), run.started_at, run.started_at,
-             run.biplab_version])
+             run.biplab_version, run.rrd_path])
+        self._status[run.run_id] = "running"
+
+    def run_row(self, run_id: str) -> dict | None:
+        """The runs row of ``run_id`` as a dict, or None when the file has no such run."""
+        cur = self.connection.cursor()
+        try:
+            rows = cur.execute("SELECT * FROM runs WHERE run_id = ?", [run_id]).fetchall()
+            names = [d[0] for d in cur.description]
+        finally:
+            cur.close()
+        return dict(zip(names, rows[0])) if rows else None
+
+    def checkpoints(self, run_id: str) -> dict[int, Checkpoint]:
+        """The latest checkpoint of each session of ``run_id``, by stride count."""
+        rows = self.connection.execute(
+            "SELECT n_strides, phase, stride, next_step, state FROM checkpoints WHERE run_id = ?", [run_id]).fetchall()
+        return {int(n): Checkpoint(int(n), phase, int(stride), int(step), bytes(state))
+                for n, phase, stride, step, state in rows}
+
+    def resume_run(self, run: RunInfo, committed=None) -> None:
+        """Mark an interrupted or failed run running again (its rows stay); a complete one raises RunStateError."""
+        row = self.run_row(run.run_id)
+        if row is None:
+            raise UnknownRunError(f"no run {run.run_id!r} in {self.path}")
+        if row["status"] == "complete":
+            raise RunStateError(f"run {run.run_id!r} in {self.path} is complete; there is nothing to resume")
+        self.connection.execute("UPDATE runs SET status = 'running', finished_at = NULL, heartbeat_at = ? "
+                                "WHERE run_id = ?", [utc_now(), run.run_id])
         self._status[run.run_id] = "running"
 
     def _insert(self, tables: list[tuple[str, pa.Table]], run_id: str) -> None:
@@ -190,6 +234,9 @@ class DuckDBSink(BaseSink):
             try:
                 for view, name, _ in views:
                     cols = ", ".join(TABLES[name].names)
+                    if name == "checkpoints":  # one row per session: the newest replaces the older
+                        con.execute(f"DELETE FROM checkpoints WHERE (run_id, n_strides) IN "
+                                    f"(SELECT run_id, n_strides FROM {view})")
                     con.execute(f"INSERT INTO {name} ({cols}) SELECT {cols} FROM {view}")
                 con.execute("UPDATE runs SET heartbeat_at = ? WHERE run_id = ?", [utc_now(), run_id])
                 con.commit()

@@ -19,7 +19,9 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 # Bump on any change to TABLES (names, columns, types, nullability, allowed values, keys).
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+# Older versions this biplab upgrades in place when it opens a file for writing (see DuckDBSink).
+UPGRADABLE_FROM = (1,)
 
 PHASES = ("learn", "execute")
 LEGS = ("left", "right")
@@ -36,6 +38,7 @@ ARROW_TYPES: dict[str, pa.DataType] = {
     "DOUBLE": pa.float64(),
     "BOOLEAN": pa.bool_(),
     "TIMESTAMPTZ": pa.timestamp("us", tz="UTC"),
+    "BLOB": pa.binary(),
 }
 
 
@@ -144,6 +147,8 @@ RUNS = Table(
         _c("heartbeat_at", "TIMESTAMPTZ", "UTC", "wall-clock time of the last committed write of this run",
            nullable=True),
         _c("biplab_version", "VARCHAR", "", "biplab.__version__ that wrote the run"),
+        _c("rrd_path", "VARCHAR", "", "the run's Rerun recording, relative to the database's directory; NULL "
+           "when none was made", nullable=True),
     ),
     primary_key=("run_id",),
 )
@@ -256,10 +261,33 @@ DETECTIONS = Table(
     ),
 )
 
+CHECKPOINTS = Table(
+    "checkpoints",
+    "the state a session needs to go on after its last committed stride (random generators, Q and lookup tables, "
+    "walker, vision memory, simulator state), for ``python -m biplab.record --resume``; one row per session, "
+    "replaced in the same transaction as each stride's rows",
+    (
+        _RUN_ID, _N_STRIDES,
+        _c("phase", "VARCHAR", "", "phase of the last committed stride", values=PHASES),
+        _c("stride", "INTEGER", "", "the last committed stride of that phase", minimum=1),
+        _c("next_step", "BIGINT", "ticks", "the session's next control tick (steps.step)", minimum=0),
+        _c("state", "BLOB", "", "the session state (zlib-compressed pickle; opaque, version-bound)"),
+    ),
+    primary_key=("run_id", "n_strides"),
+)
+
 # Every table, in creation order.
-TABLES: dict[str, Table] = {t.name: t for t in (META, RUNS, EPISODES, STEPS, LOOKUP, Q_VALUES, GAIT, DETECTIONS)}
+TABLES: dict[str, Table] = {t.name: t for t in (META, RUNS, EPISODES, STEPS, LOOKUP, Q_VALUES, GAIT, DETECTIONS,
+                                                CHECKPOINTS)}
 # Tables an EpisodeBatch carries, in insert order (episodes last: its row marks the episode complete).
-EPISODE_TABLES = ("steps", "q_values", "gait", "detections", "episodes")
+EPISODE_TABLES = ("steps", "q_values", "gait", "detections", "lookup", "checkpoints", "episodes")
+# Tables the analysis reads (the internal checkpoints table is not among them).
+DATA_TABLES = ("runs", "episodes", "steps", "lookup", "q_values", "gait", "detections")
+
+# How a version-1 file becomes version 2 (DuckDBSink runs these in one transaction).
+UPGRADES = {
+    1: ["ALTER TABLE runs ADD COLUMN rrd_path VARCHAR", CHECKPOINTS.ddl()],
+}
 
 
 def ddl_statements() -> list[str]:

@@ -25,7 +25,11 @@ class RunExistsError(ValueError):
 
 
 class RunStateError(ValueError):
-    """A write to a run this sink did not start, or one already finished."""
+    """A write to a run this sink did not start, or one already finished; a resume of a complete run."""
+
+
+class UnknownRunError(ValueError):
+    """A run id the database does not hold."""
 
 
 class DuplicateRowsError(ValueError):
@@ -39,8 +43,14 @@ class Sink(Protocol):
     def start_run(self, run: RunInfo) -> None:
         """Record a new run as running; a run id already present raises RunExistsError."""
 
+    def write_scene(self, run_id: str, scene) -> None:
+        """Record the static scene (bodies and geoms) of a running run; sinks without a 3D view ignore it."""
+
     def write_episode(self, batch: EpisodeBatch) -> None:
-        """Record one episode's rows atomically: all of them or none."""
+        """Record one stride's rows atomically: all of them or none."""
+
+    def resume_run(self, run: RunInfo, committed) -> None:
+        """Continue an unfinished run; ``committed``: the inclusive step ranges whose strides are recorded."""
 
     def write_lookup(self, run_id: str, rows: Rows) -> None:
         """Record lookup-table rows of a running run atomically."""
@@ -55,8 +65,15 @@ class Sink(Protocol):
 class BaseSink:
     """Run bookkeeping shared by the concrete sinks: which runs this sink started and which are still running."""
 
+    # Whether the sink shows per-tick traces (batch.trace); the loop builds them only for such sinks.
+    wants_trace = False
+
     def __init__(self):
         self._status: dict[str, str] = {}
+
+    def write_scene(self, run_id: str, scene) -> None:
+        """Tables hold no geometry: nothing to record."""
+        self._require_running(run_id)
 
     def _require_running(self, run_id: str) -> None:
         status = self._status.get(run_id)
@@ -85,11 +102,15 @@ class BaseSink:
 class MemorySink(BaseSink):
     """Keeps every validated row in memory (Arrow tables per table); for tests and for inspecting a short run."""
 
-    def __init__(self):
+    def __init__(self, keep_traces: bool = False):
         super().__init__()
-        self._chunks: dict[str, list[pa.Table]] = {name: [] for name in TABLES if name != "meta"}
+        self._chunks: dict[str, list[pa.Table]] = {name: [] for name in TABLES if name not in ("meta", "checkpoints")}
         self._runs: dict[str, dict] = {}
         self._episode_keys: set[tuple] = set()
+        self._checkpoints: dict[tuple[str, int], pa.Table] = {}
+        self.wants_trace = keep_traces
+        self.traces: list = []  # batch.trace of every batch, when keep_traces
+        self.scenes: dict[str, object] = {}
         self.closed = False
 
     def start_run(self, run: RunInfo) -> None:
@@ -99,9 +120,24 @@ class MemorySink(BaseSink):
         self._runs[run.run_id] = {
             "run_id": run.run_id, "status": "running", "seed": run.seed, "algorithm": run.algorithm,
             "config": run.config_json(), "started_at": run.started_at, "finished_at": None,
-            "heartbeat_at": run.started_at, "biplab_version": run.biplab_version,
+            "heartbeat_at": run.started_at, "biplab_version": run.biplab_version, "rrd_path": run.rrd_path,
         }
         self._status[run.run_id] = "running"
+
+    def resume_run(self, run: RunInfo, committed=None) -> None:
+        """Mark an unfinished run running again; a complete or unknown one raises."""
+        row = self._runs.get(run.run_id)
+        if row is None:
+            raise UnknownRunError(f"no run {run.run_id!r} in this sink")
+        if row["status"] == "complete":
+            raise RunStateError(f"run {run.run_id!r} is complete; there is nothing to resume")
+        row.update(status="running", finished_at=None)
+        self._status[run.run_id] = "running"
+
+    def write_scene(self, run_id: str, scene) -> None:
+        """Keep the scene (for tests)."""
+        self._require_running(run_id)
+        self.scenes[run_id] = scene
 
     def write_episode(self, batch: EpisodeBatch) -> None:
         """Validate and keep one episode's rows; nothing is kept when any part is refused."""
@@ -112,7 +148,12 @@ class MemorySink(BaseSink):
         if dup:
             raise DuplicateRowsError(f"episodes: already recorded: {sorted(dup)}")
         for name, table in tables.items():
-            self._chunks[name].append(table)
+            if name == "checkpoints":
+                self._checkpoints[(batch.run_id, batch.checkpoint.n_strides)] = table
+            else:
+                self._chunks[name].append(table)
+        if self.wants_trace:
+            self.traces.append(batch.trace)
         self._episode_keys |= keys
         self._runs[batch.run_id]["heartbeat_at"] = utc_now()
 
@@ -137,7 +178,7 @@ class MemorySink(BaseSink):
         """Everything kept for one table, as one Arrow table of the schema."""
         if name == "runs":
             return pa.Table.from_pylist(list(self._runs.values()), schema=TABLES["runs"].arrow_schema)
-        chunks = self._chunks[name]
+        chunks = list(self._checkpoints.values()) if name == "checkpoints" else self._chunks[name]
         if not chunks:
             return TABLES[name].arrow_schema.empty_table()
         return pa.concat_tables(chunks)
@@ -166,6 +207,19 @@ class FanOutSink(BaseSink):
         if not sinks:
             raise ValueError("FanOutSink needs at least one sink")
         self.sinks = sinks
+        self.wants_trace = any(getattr(s, "wants_trace", False) for s in sinks)
+
+    def resume_run(self, run: RunInfo, committed) -> None:
+        """Resume the run on every sink."""
+        for sink in self.sinks:
+            sink.resume_run(run, committed)
+        self._status[run.run_id] = "running"
+
+    def write_scene(self, run_id: str, scene) -> None:
+        """Send the scene to every sink."""
+        self._require_running(run_id)
+        for sink in self.sinks:
+            sink.write_scene(run_id, scene)
 
     def start_run(self, run: RunInfo) -> None:
         """Start the run on every sink."""

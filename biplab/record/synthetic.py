@@ -9,7 +9,8 @@ from biplab.record.batch import EpisodeBatch, RunInfo
 
 def synthetic_run(run_id: str = "run-0", seed: int = 0) -> RunInfo:
     """A RunInfo with a small config."""
-    return RunInfo(run_id=run_id, seed=seed, algorithm="forgetting_q", config={"alpha": 0.5, "gamma": 0.9})
+    return RunInfo(run_id=run_id, seed=seed, algorithm="forgetting_q", config={"alpha": 0.5, "gamma": 0.9},
+                   rrd_path=f"runs/{run_id}.rrd")
 
 
 def synthetic_episode(run_id: str, *, phase: str = "learn", n_strides: int = 1, stride: int = 1,

@@ -1,0 +1,96 @@
+"""Sessions in parallel processes (``python -m biplab.record --jobs N``); this process owns every sink.
+
+Each worker runs whole sessions with a ``QueueSink`` that forwards the session's batches to this process, which
+writes them to the real sink in the order they arrive (so there is one writer: no lock errors, one Rerun file).
+Sessions are independent (their own seed streams, their own tick numbers), so the tables equal those of one
+process. The queue is bounded: a worker waits when the writer falls behind, nothing piles up in memory.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import queue as queue_mod
+
+from biplab.record.sinks import BaseSink
+
+_QUEUE = None  # the worker's end of the queue (set by _init_worker)
+QUEUE_SIZE = 8
+
+
+class QueueSink(BaseSink):
+    """A worker's sink: every batch goes to the parent process, which validates and writes it."""
+
+    def __init__(self, queue, wants_trace: bool):
+        super().__init__()
+        self.queue, self.wants_trace = queue, wants_trace
+
+    def write_episode(self, batch) -> None:
+        """Forward the batch."""
+        self.queue.put(("batch", batch))
+
+    def write_scene(self, run_id: str, scene) -> None:
+        """The parent writes the scene."""
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def _init_worker(queue) -> None:
+    global _QUEUE
+    _QUEUE = queue
+
+
+def _session(config_dict: dict, index: int, run_id: str, wants_trace: bool, checkpoint) -> list[dict]:
+    from biplab.experiment.config import ExperimentConfig
+    from biplab.experiment.loop import run_session
+
+    config = ExperimentConfig.from_mapping(config_dict)
+    sink = QueueSink(_QUEUE, wants_trace)
+
+    def progress(n, phase, stride):
+        _QUEUE.put(("progress", (n, phase, stride)))
+
+    try:
+        return run_session(config, index, sink, run_id, progress, checkpoint)
+    finally:
+        _QUEUE.put(("done", index))
+
+
+def run_sessions(config, sink, run_id: str, progress, jobs: int, resume: dict) -> list[list[dict]]:
+    """Run every session of ``config`` in ``jobs`` processes, writing their batches to ``sink`` here."""
+    ctx = multiprocessing.get_context("spawn")  # EGL contexts do not survive fork
+    q = ctx.Queue(maxsize=QUEUE_SIZE)
+    wants_trace = bool(getattr(sink, "wants_trace", False))
+    n = len(config.strides)
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=ctx, initializer=_init_worker,
+                                initargs=(q,)) as pool:
+        futures = [pool.submit(_session, config.to_dict(), i, run_id, wants_trace, resume.get(config.strides[i]))
+                   for i in range(n)]
+        try:
+            _drain(q, futures, sink, progress)
+        except BaseException:
+            for proc in list(getattr(pool, "_processes", {}).values()):  # workers may block on a full queue
+                proc.terminate()
+            raise
+        return [f.result() for f in futures]
+
+
+def _drain(q, futures, sink, progress) -> None:
+    """Write what the workers send until each session has said it is done."""
+    finished, n = 0, len(futures)
+    while finished < n:
+        try:
+            kind, payload = q.get(timeout=1.0)
+        except queue_mod.Empty:
+            broken = [f for f in futures if f.done() and f.exception() is not None]
+            if broken:  # a worker died before it could say so
+                raise broken[0].exception()
+            continue
+        if kind == "batch":
+            sink.write_episode(payload)
+        elif kind == "progress":
+            if progress is not None:
+                progress(*payload)
+        else:
+            finished += 1

@@ -1,0 +1,77 @@
+"""From the simulator to ``biplab.record.trace``: the static scene of a model and a per-tick recorder of a stride.
+
+The loop asks for traces only when its sink shows them (``sink.wants_trace``, the Rerun recording): a run into
+DuckDB alone pays nothing for them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from biplab.record.trace import Detection, Event, Frame, Geom, Scene, StrideTrace
+
+
+def scene_of(physics) -> Scene:
+    """The bodies (by id), every geom in its body's frame, and the actuated joints of ``physics``' model."""
+    m = physics.model
+    bodies = tuple(m.id2name(i, "body") or f"body{i}" for i in range(m.nbody))
+    geoms = []
+    for i in range(m.ngeom):
+        mat = int(m.geom_matid[i])
+        rgba = m.mat_rgba[mat] if mat >= 0 else m.geom_rgba[i]
+        geoms.append(Geom(name=m.id2name(i, "geom") or f"geom{i}", body=bodies[int(m.geom_bodyid[i])],
+                          kind=int(m.geom_type[i]), size=tuple(float(v) for v in m.geom_size[i]),
+                          pos=tuple(float(v) for v in m.geom_pos[i]), quat=tuple(float(v) for v in m.geom_quat[i]),
+                          rgba=tuple(float(v) for v in rgba)))
+    return Scene(bodies=bodies, geoms=tuple(geoms), joints=tuple(physics.joint_names()))
+
+
+class StrideRecorder:
+    """Collects one stride tick by tick; ``finish`` returns its ``StrideTrace``."""
+
+    def __init__(self, stride_index: int) -> None:
+        self.stride_index = stride_index
+        self._ticks: list[tuple] = []
+        self._support: list[np.ndarray] = []
+        self.step_q: list[tuple[float, ...]] = []  # appended by the loop, one per steps row, in row order
+        self.frames: list[Frame] = []
+        self.events: list[Event] = []
+
+    def tick(self, step: int, physics, command_deg: np.ndarray, goal_deg: np.ndarray, com: np.ndarray,
+             zmp_xy: tuple[float, float], support: np.ndarray) -> None:
+        """Record the state after one control tick."""
+        d = physics.data
+        self._ticks.append((step, float(d.time), d.xpos.copy(), d.xquat.copy(), physics.joint_angle_array().copy(),
+                            np.array(command_deg, dtype=float), np.array(goal_deg, dtype=float),
+                            np.array(com, dtype=float), zmp_xy))
+        self._support.append(np.asarray(support, dtype=float).reshape(-1, 2))
+
+    def frame(self, step: int, sim_time_s: float, rgb: np.ndarray, camera, detections) -> None:
+        """Record a torso-camera frame (``camera``: a ``biplab.sim.camera.CameraModel``) and its detections."""
+        self.frames.append(Frame(step=step, sim_time_s=sim_time_s, rgb=rgb, focal_px=(camera.fx, camera.fy),
+                                 principal_px=(camera.cx, camera.cy), position=np.asarray(camera.position),
+                                 rotation=np.asarray(camera.rotation),
+                                 detections=tuple(Detection(d.label, tuple(float(v) for v in d.bbox),
+                                                            float(d.range_m), float(d.bearing_deg))
+                                                  for d in detections)))
+
+    def event(self, step: int, sim_time_s: float, text: str, level: str = "INFO") -> None:
+        """Record an event of the stride."""
+        self.events.append(Event(step, float(sim_time_s), text, level))
+
+    def finish(self, n_actions: int) -> StrideTrace:
+        """The stride's trace."""
+        cols = list(zip(*self._ticks)) if self._ticks else [()] * 9
+        n_bodies = cols[2][0].shape[0] if self._ticks else 0
+
+        def stack(i, shape):
+            return np.array(cols[i], dtype=float).reshape((-1,) + shape)
+
+        n_joints = len(cols[4][0]) if self._ticks else 0
+        q = np.array(self.step_q, dtype=float).reshape(-1, n_actions)
+        return StrideTrace(stride_index=self.stride_index, step=np.array(cols[0], dtype=np.int64),
+                           sim_time_s=np.array(cols[1], dtype=float), body_pos=stack(2, (n_bodies, 3)),
+                           body_quat=stack(3, (n_bodies, 4)), joint_angle_deg=stack(4, (n_joints,)),
+                           joint_command_deg=stack(5, (n_joints,)), joint_goal_deg=stack(6, (n_joints,)),
+                           com=stack(7, (3,)), zmp=stack(8, (2,)), support=self._support, step_q=q,
+                           frames=self.frames, events=self.events)

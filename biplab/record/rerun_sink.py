@@ -1,0 +1,314 @@
+"""RerunSink: every control step of a run to one Rerun recording, ``DIR/runs/<run_id>.rrd``.
+
+Recording id = run id, application id ``biplab``, the resolved config as recording properties, and the default
+blueprint of ``rerun_layout``. Static data (the bodies' geoms, series styles) is logged once per run; every stride
+arrives as one batch and goes out column-wise (``send_columns``, one call per entity and stride; ``rr.log`` only for
+the few camera frames), followed by a flush: a killed process leaves a file readable up to the last flushed stride.
+
+The experiment's records reach this sink before DuckDB commits them (``FanOutSink`` order), so after a crash the
+recording holds every committed stride and possibly the one in flight; ``resume_run`` copies the old recording into
+the new file without the strides DuckDB did not commit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+from typing import Iterable
+
+import numpy as np
+
+from biplab.record import rerun_layout as layout
+from biplab.record.batch import EpisodeBatch, Rows, RunInfo, check_final_status
+from biplab.record.sinks import BaseSink, RecordError, RunExistsError
+from biplab.record.trace import (GEOM_BOX, GEOM_CAPSULE, GEOM_CYLINDER, GEOM_ELLIPSOID, GEOM_PLANE, GEOM_SPHERE,
+                                 Scene, StrideTrace)
+
+FLOOR_HALF_SIZE_M = 10.0  # an infinite MuJoCo plane is drawn as a 20 m square
+_AGENT_LEGS, _AGENT_JOINTS = ("left", "right"), ("hip", "knee", "ankle")
+
+
+class RerunSink(BaseSink):
+    """Writes each run to ``out_dir/runs/<run_id>.rrd``; needs per-tick traces (``wants_trace``)."""
+
+    wants_trace = True
+
+    def __init__(self, out_dir: str | os.PathLike, jpeg_quality: int = 80):
+        super().__init__()
+        import rerun as rr  # heavy: imported only when a recording is made
+
+        self._rr = rr
+        self.out_dir = pathlib.Path(out_dir)
+        self.jpeg_quality = int(jpeg_quality)
+        self._recs: dict[str, object] = {}
+        self._scenes: dict[str, Scene] = {}
+        self.paths: dict[str, pathlib.Path] = {}
+
+    # --- lifecycle --------------------------------------------------------------------------------------------
+    def _open(self, run: RunInfo, path: pathlib.Path):
+        rr = self._rr
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RecordError(f"cannot create {path.parent}: {exc.strerror or exc}") from exc
+        rec = rr.RecordingStream(layout.APPLICATION_ID, recording_id=run.run_id)
+        rec.save(str(path), default_blueprint=layout.blueprint())
+        return rec
+
+    def start_run(self, run: RunInfo) -> None:
+        """Create the run's recording file and log its properties; an existing file raises RunExistsError."""
+        path = layout.rrd_path(self.out_dir, run.run_id)
+        if path.exists():
+            raise RunExistsError(f"a recording of run {run.run_id!r} exists already at {path}")
+        rec = self._open(run, path)
+        self._register(run, rec, path)
+        rr = self._rr
+        rec.send_recording_name(run.run_id)
+        rec.send_property("run", rr.AnyValues(run_id=run.run_id, seed=run.seed, algorithm=run.algorithm,
+                                              biplab_version=run.biplab_version,
+                                              started_at=run.started_at.isoformat()))
+        rec.send_property("config", rr.AnyValues(**_property_values(run.config)))
+        rec.log(layout.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._event(rec, 0, 0.0, 0, f"run {run.run_id} started (seed {run.seed}, {run.algorithm})")
+        rec.flush()
+
+    def resume_run(self, run: RunInfo, committed: Iterable[tuple[int, int]]) -> None:
+        """Reopen a run's recording to continue it: keep its static data and every temporal chunk whose first
+        ``step`` lies in one of the ``committed`` inclusive step ranges (the strides DuckDB holds); drop the rest."""
+        path = layout.rrd_path(self.out_dir, run.run_id)
+        ranges = [(int(lo), int(hi)) for lo, hi in committed]
+        tmp = path.with_name(path.name + ".resuming")
+        rec = self._open(run, tmp)
+        if path.exists():
+            old = self._rr.chunk.RrdReader(str(path)).stream()
+            rec.send_chunks(c for c in old if _keep_chunk(c, ranges))
+        rec.flush()
+        os.replace(tmp, path)  # the open stream follows the file: from here on the run's path holds both
+        self._register(run, rec, path)
+        self._event(rec, max((hi for _, hi in ranges), default=0), 0.0, 0, f"run {run.run_id} resumed")
+        rec.flush()
+
+    def _register(self, run: RunInfo, rec, path: pathlib.Path) -> None:
+        self._recs[run.run_id] = rec
+        self.paths[run.run_id] = path
+        self._status[run.run_id] = "running"
+
+    def finish_run(self, run_id: str, status: str) -> None:
+        """Log the run's end, flush and close the file (its footer is written)."""
+        check_final_status(status)
+        self._require_running(run_id)
+        rec = self._recs.pop(run_id)
+        self._status[run_id] = status
+        self._event(rec, 0, 0.0, 0, f"run {run_id} {status}", static_time=True)
+        rec.flush()
+        rec.disconnect()
+
+    def close(self) -> None:
+        """Close every recording still open (their runs stay unfinished in the file's log)."""
+        for rec in self._recs.values():
+            rec.flush()
+            rec.disconnect()
+        self._recs.clear()
+
+    # --- data -------------------------------------------------------------------------------------------------
+    def write_scene(self, run_id: str, scene: Scene) -> None:
+        """Log the bodies' geoms and the series styles once (static)."""
+        self._require_running(run_id)
+        rr, rec = self._rr, self._recs[run_id]
+        self._scenes[run_id] = scene
+        for geom in scene.geoms:
+            body = scene.bodies[0] if geom.kind == GEOM_PLANE else geom.body
+            rec.log(layout.FLOOR if geom.kind == GEOM_PLANE else layout.geom_path(body, geom.name),
+                    _shape(rr, geom), static=True)
+        for joint in scene.joints:
+            leg, name = layout.joint_name(joint)
+            for series, width in zip(layout.JOINT_SERIES, (2.0, 1.0, 1.0)):
+                rec.log(layout.joint_path(leg, name, series), rr.SeriesLines(names=f"{name} {series}",
+                                                                            widths=width), static=True)
+        for leg in _AGENT_LEGS:
+            for joint in _AGENT_JOINTS:
+                rec.log(layout.agent_path(leg, joint, "reward"), rr.SeriesLines(names="reward"), static=True)
+                rec.log(layout.agent_path(leg, joint, "random"), rr.SeriesPoints(names="random value",
+                                                                                 marker_sizes=2.0), static=True)
+                rec.log(layout.agent_path(leg, joint, "explored"), rr.SeriesPoints(names="explored",
+                                                                                   marker_sizes=2.0), static=True)
+        rec.log(layout.ZMP, rr.Points3D.from_fields(radii=[0.012], colors=[[230, 60, 60]]), static=True)
+        rec.log(layout.COM, rr.Points3D.from_fields(radii=[0.015], colors=[[60, 60, 230]]), static=True)
+        rec.flush()
+
+    def write_episode(self, batch: EpisodeBatch) -> None:
+        """Log a stride: its trace (if any) and every agent's iterations from its steps rows; then flush."""
+        self._require_running(batch.run_id)
+        rec = self._recs[batch.run_id]
+        steps = batch.tables()["steps"]
+        trace = batch.trace
+        if trace is not None:
+            if batch.run_id not in self._scenes:
+                raise RecordError(f"run {batch.run_id!r}: write_scene must come before traced batches")
+            self._log_trace(rec, trace, self._scenes[batch.run_id])
+        self._log_agents(rec, steps, trace)
+        rec.flush()
+
+    def write_lookup(self, run_id: str, rows: Rows) -> None:
+        """Lookup tables live in DuckDB only."""
+        self._require_running(run_id)
+
+    def _indexes(self, step, sim_time, stride_index):
+        rr = self._rr
+        step = np.asarray(step, dtype=np.int64)
+        return [rr.TimeColumn("step", sequence=step),
+                rr.TimeColumn("sim_time", duration=np.asarray(sim_time, dtype=np.float64)),
+                rr.TimeColumn("stride", sequence=np.full(len(step), stride_index, dtype=np.int64))]
+
+    def _log_trace(self, rec, tr: StrideTrace, scene: Scene) -> None:
+        rr = self._rr
+        if len(tr.step):
+            idx = self._indexes(tr.step, tr.sim_time_s, tr.stride_index)
+            xyzw = tr.body_quat[..., [1, 2, 3, 0]]
+            for b, body in enumerate(scene.bodies):
+                if b == 0:
+                    continue  # the world body does not move
+                rec.send_columns(layout.body_path(body), indexes=idx,
+                                 columns=rr.Transform3D.columns(translation=tr.body_pos[:, b],
+                                                                quaternion=xyzw[:, b]))
+            for j, joint in enumerate(scene.joints):
+                leg, name = layout.joint_name(joint)
+                for series, values in zip(layout.JOINT_SERIES,
+                                          (tr.joint_angle_deg, tr.joint_command_deg, tr.joint_goal_deg)):
+                    rec.send_columns(layout.joint_path(leg, name, series), indexes=idx,
+                                     columns=rr.Scalars.columns(scalars=values[:, j]))
+            zmp = np.column_stack([tr.zmp, np.zeros(len(tr.zmp))])
+            ok = np.isfinite(zmp).all(axis=1)
+            if ok.any():
+                rec.send_columns(layout.ZMP, indexes=self._indexes(tr.step[ok], tr.sim_time_s[ok], tr.stride_index),
+                                 columns=rr.Points3D.columns(positions=zmp[ok]))
+            rec.send_columns(layout.COM, indexes=idx, columns=rr.Points3D.columns(positions=tr.com))
+            strips = [np.column_stack([p, np.zeros(len(p))])[list(range(len(p))) + [0]] if len(p) else
+                      np.zeros((0, 3)) for p in tr.support]
+            rec.send_columns(layout.SUPPORT, indexes=idx, columns=rr.LineStrips3D.columns(strips=strips))
+        for f in tr.frames:
+            self._log_frame(rec, f, tr.stride_index)
+        if tr.events:
+            ev = tr.events
+            rec.send_columns(layout.EVENTS, indexes=self._indexes([e.step for e in ev], [e.sim_time_s for e in ev],
+                                                                  tr.stride_index),
+                             columns=rr.TextLog.columns(text=[e.text for e in ev], level=[e.level for e in ev]))
+
+    def _log_frame(self, rec, f, stride_index: int) -> None:
+        rr = self._rr
+        rec.set_time("step", sequence=f.step)
+        rec.set_time("sim_time", duration=f.sim_time_s)
+        rec.set_time("stride", sequence=stride_index)
+        h, w = f.rgb.shape[:2]
+        rec.log(layout.CAMERA, rr.Transform3D(translation=f.position, mat3x3=f.rotation),
+                rr.Pinhole(focal_length=list(f.focal_px), principal_point=list(f.principal_px), width=w, height=h,
+                           camera_xyz=rr.ViewCoordinates.RUB, image_plane_distance=0.25))
+        rec.log(layout.CAMERA_IMAGE, rr.Image(f.rgb).compress(jpeg_quality=self.jpeg_quality))
+        if f.detections:
+            rec.log(layout.DETECTIONS, rr.Boxes2D(array=[d.bbox for d in f.detections],
+                                                  array_format=rr.Box2DFormat.XYXY,
+                                                  labels=[f"{d.label} {d.range_m:.2f} m" for d in f.detections]))
+        else:
+            rec.log(layout.DETECTIONS, rr.Clear(recursive=False))
+        rec.reset_time()
+
+    def _log_agents(self, rec, steps, tr: StrideTrace | None) -> None:
+        rr = self._rr
+        if steps.num_rows == 0:
+            return
+        legs = np.asarray(steps.column("leg").to_pylist())
+        joints = np.asarray(steps.column("joint").to_pylist())
+        step = steps.column("step").to_numpy()
+        sim_time = steps.column("sim_time_s").to_numpy()
+        reward = steps.column("reward").to_numpy()
+        random = steps.column("random_value").to_numpy(zero_copy_only=False).astype(float)  # nulls -> NaN
+        explored = steps.column("explored").to_numpy(zero_copy_only=False).astype(float)
+        stride_index = tr.stride_index if tr is not None else int(steps.column("stride")[0].as_py())
+        for leg in _AGENT_LEGS:
+            for joint in _AGENT_JOINTS:
+                m = (legs == leg) & (joints == joint)
+                if not m.any():
+                    continue
+                idx = self._indexes(step[m], sim_time[m], stride_index)
+                rec.send_columns(layout.agent_path(leg, joint, "reward"), indexes=idx,
+                                 columns=rr.Scalars.columns(scalars=reward[m]))
+                rec.send_columns(layout.agent_path(leg, joint, "random"), indexes=idx,
+                                 columns=rr.Scalars.columns(scalars=random[m]))
+                rec.send_columns(layout.agent_path(leg, joint, "explored"), indexes=idx,
+                                 columns=rr.Scalars.columns(scalars=explored[m]))
+                if tr is not None:
+                    q = tr.step_q[m]
+                    rec.send_columns(layout.agent_path(leg, joint, "q"), indexes=idx,
+                                     columns=rr.Scalars.columns(scalars=q.ravel()).partition([q.shape[1]] * len(q)))
+
+    def _event(self, rec, step: int, sim_time: float, stride_index: int, text: str,
+               static_time: bool = False) -> None:
+        rr = self._rr
+        if static_time:
+            rec.log(layout.EVENTS, rr.TextLog(text, level="INFO"))
+            return
+        rec.send_columns(layout.EVENTS, indexes=self._indexes([step], [sim_time], stride_index),
+                         columns=rr.TextLog.columns(text=[text], level=["INFO"]))
+
+
+def _property_values(config) -> dict:
+    """Recording properties from a config mapping: scalars and flat lists as they are, anything else as JSON."""
+    out = {}
+    for key, value in dict(config).items():
+        if isinstance(value, (bool, int, float, str)):
+            out[key] = value
+        elif isinstance(value, (list, tuple)) and all(isinstance(v, (int, float, str)) for v in value) and value:
+            out[key] = list(value)
+        else:
+            out[key] = json.dumps(value, sort_keys=True)
+    return out
+
+
+def _keep_chunk(chunk, ranges: list[tuple[int, int]]) -> bool:
+    if chunk.is_static or "step" not in chunk.timeline_names:
+        return True
+    steps = chunk.to_record_batch().column("step")
+    first = min(s for s in steps.to_pylist() if s is not None)
+    return any(lo <= first <= hi for lo, hi in ranges)
+
+
+def _shape(rr, g):
+    """A Rerun archetype drawing one geom in its body's frame."""
+    color = [[int(round(255 * c)) for c in g.rgba]]
+    quat = [rr.Quaternion(xyzw=[g.quat[1], g.quat[2], g.quat[3], g.quat[0]])]
+    if g.kind == GEOM_PLANE:
+        hx = g.size[0] or FLOOR_HALF_SIZE_M
+        hy = g.size[1] or FLOOR_HALF_SIZE_M
+        return rr.Boxes3D(half_sizes=[[hx, hy, 0.0005]], centers=[[g.pos[0], g.pos[1], g.pos[2] - 0.0005]],
+                          colors=color, fill_mode="solid")
+    if g.kind == GEOM_BOX:
+        return rr.Boxes3D(half_sizes=[g.size], centers=[g.pos], quaternions=quat, colors=color, fill_mode="solid")
+    if g.kind == GEOM_SPHERE:
+        r = g.size[0]
+        return rr.Ellipsoids3D(half_sizes=[[r, r, r]], centers=[g.pos], colors=color, fill_mode="solid")
+    if g.kind == GEOM_ELLIPSOID:
+        return rr.Ellipsoids3D(half_sizes=[g.size], centers=[g.pos], quaternions=quat, colors=color,
+                               fill_mode="solid")
+    if g.kind == GEOM_CAPSULE:  # MuJoCo: centred, along its z; Rerun: from the origin along +z
+        radius, half = g.size[0], g.size[1]
+        axis = _rotate(g.quat, (0.0, 0.0, 1.0))
+        start = [p - half * a for p, a in zip(g.pos, axis)]
+        return rr.Capsules3D(lengths=[2 * half], radii=[radius], translations=[start], quaternions=quat,
+                             colors=color)
+    if g.kind == GEOM_CYLINDER:
+        return rr.Cylinders3D(lengths=[2 * g.size[1]], radii=[g.size[0]], centers=[g.pos], quaternions=quat,
+                              colors=color, fill_mode="solid")
+    raise RecordError(f"geom {g.name!r}: MuJoCo geom type {g.kind} has no Rerun shape here")
+
+
+def _rotate(q, v):
+    """Rotate vector v by unit quaternion q = (w, x, y, z)."""
+    w, x, y, z = q
+    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return r @ np.asarray(v, dtype=float)
+
+
+__all__ = ["RerunSink"]
