@@ -81,7 +81,8 @@ def validate(rgb, camera) -> None:
         shapes = (np.shape(position), np.shape(rotation))
         if shapes != ((3,), (3, 3)):
             raise ValueError(f"camera position must be (3,) and rotation (3, 3), got {shapes[0]} and {shapes[1]}")
-    if not (np.isfinite(position).all() and np.isfinite(rotation).all()):
+    # math.isfinite on a list: numpy's ufunc machinery is slow to run cold, as it is after every render
+    if not all(map(math.isfinite, [*np.ravel(position).tolist(), *np.ravel(rotation).tolist()])):
         raise ValueError("camera position and rotation must be finite")
     if not (camera.fx > 0 and camera.fy > 0):
         raise ValueError(f"camera fx and fy must be > 0 px, got {camera.fx!r}, {camera.fy!r}")
@@ -112,20 +113,19 @@ def flat_fraction(value: np.ndarray, blob: np.ndarray, area: int | None = None) 
 
     "Near zero" scales with the blob's radius: a ball's shading changes by about its brightness over its radius.
     ``value`` is uint8 (or float), ``blob`` a uint8 mask (any non-zero value is inside), ``area`` its pixel count
-    when already known.
+    when already known. All of it is OpenCV calls on the blob's box (no numpy ufuncs: cold after every render).
     """
     interior = cv2.erode(blob, _ERODE)
     n = cv2.countNonZero(interior)
     if n < 4:
         return float("nan")
-    inside = interior > 0
     v = value if value.dtype in (np.uint8, np.float32) else value.astype(np.float32)
     # |grad V| = hypot(Sobel x, Sobel y) / 8; Sobel of uint8 into float32 is exact, so compare 8 |grad| instead.
     grad8 = cv2.magnitude(cv2.Sobel(v, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(v, cv2.CV_32F, 0, 1, ksize=3))
-    mean_v = np.float32(cv2.mean(v, mask=interior)[0])  # float32, as the mean of the float32 image was
+    mean_v = cv2.mean(v, mask=interior)[0]
     radius = math.sqrt((cv2.countNonZero(blob) if area is None else area) / math.pi)
-    limit = np.float32(FLAT_GRADIENT * max(float(mean_v), 1.0) / radius) * np.float32(8.0)
-    return np.count_nonzero(grad8[inside] < limit) / n
+    flat = cv2.compare(grad8, FLAT_GRADIENT * max(mean_v, 1.0) / radius * 8.0, cv2.CMP_LT)
+    return cv2.countNonZero(cv2.bitwise_and(flat, interior, dst=flat)) / n
 
 
 def circle_fill(blob: np.ndarray) -> float:
@@ -158,7 +158,7 @@ def _components(masks: dict[str, np.ndarray], x0: int = 0, y0: int = 0):
     The masks cover an image window whose top-left pixel is (x0, y0) of the image: edges are judged against the
     window's borders, and the Blob is given in image pixels (the offset of the mask stays in window pixels).
 
-    The blob mask (uint8 0/1, the blob's box plus ``pad``) is built only for red blobs, which ``identify`` needs.
+    The blob mask (uint8 0/255, the blob's box plus ``pad``) is built only for red blobs, which ``identify`` needs.
     An edge is untrusted when another object's pixel lies within 2 px of the blob and within 2 px of that edge's
     outer line; such pixels exist only when the blob's padded box holds more object pixels than the blob itself.
     """
@@ -166,18 +166,16 @@ def _components(masks: dict[str, np.ndarray], x0: int = 0, y0: int = 0):
     present = [p for p in present if p[2][2] and p[2][3]]
     if not present:
         return
-    any_object = present[0][1]
-    if len(present) > 1:  # one colour only (the usual frame): its mask is already every object pixel
-        any_object = any_object.copy()
-        for _, m, _ in present[1:]:
-            cv2.bitwise_or(any_object, m, dst=any_object)
+    any_object = present[0][1]  # one colour only (the usual frame): its mask is already every object pixel
+    for k, (_, m, _) in enumerate(present[1:]):
+        any_object = cv2.bitwise_or(any_object, m, dst=any_object if k else None)
     h, w = any_object.shape
     pad = 3  # px of context around a blob: the ring searched for neighbouring objects
     for colour, mask, (rx, ry, rw, rh) in present:  # label only the part of the image holding this colour
         rx, ry = max(rx - pad, 0), max(ry - pad, 0)
         rw, rh = min(rx + rw + 2 * pad, w) - rx, min(ry + rh + 2 * pad, h) - ry
         _, labels, stats, cents = cv2.connectedComponentsWithStats(mask[ry:ry + rh, rx:rx + rw], connectivity=8)
-        for i, (x, y, bw, bh, area) in enumerate(stats.tolist()):
+        for i, ((x, y, bw, bh, area), (cu, cv)) in enumerate(zip(stats.tolist(), cents.tolist())):
             if i == 0 or area < MIN_AREA:
                 continue
             lx, ly = max(x - pad, 0), max(y - pad, 0)
@@ -186,19 +184,19 @@ def _components(masks: dict[str, np.ndarray], x0: int = 0, y0: int = 0):
             x1, y1 = x + bw - 1, y + bh - 1
             ex, ey = min(x1 + 1 + pad, w), min(y1 + 1 + pad, h)
             blob = None
-            if colour == "red" or cv2.countNonZero(any_object[oy:ey, ox:ex]) > area:
-                blob = (labels[ly:ly + ey - oy, lx:lx + ex - ox] == i).view(np.uint8)
+            near = any_object[oy:ey, ox:ex]
+            if colour == "red" or cv2.countNonZero(near) > area:
+                blob = cv2.compare(labels[ly:ly + ey - oy, lx:lx + ex - ox], i, cv2.CMP_EQ)
             left, top, right, bottom = x > 0, y > 0, x1 < w - 1, y1 < h - 1
             if blob is not None and (left or top or right or bottom):
-                ring = (cv2.dilate(blob, _RING) > blob) & (any_object[oy:ey, ox:ex] > 0)
-                qx, qy, qw, qh = cv2.boundingRect(ring.view(np.uint8))
+                ring = cv2.bitwise_and(near, cv2.dilate(blob, _RING))  # blob and its neighbours ...
+                qx, qy, qw, qh = cv2.boundingRect(cv2.bitwise_xor(ring, blob, dst=ring))  # ... less the blob
                 if qw:  # ring pixels span columns ox+qx .. ox+qx+qw-1 and rows oy+qy .. oy+qy+qh-1
                     left = left and ox + qx > x + 1
                     top = top and oy + qy > y + 1
                     right = right and ox + qx + qw - 1 < x1 - 1
                     bottom = bottom and oy + qy + qh - 1 < y1 - 1
-            cu, cv = cents[i]
-            yield colour, blob, (ox, oy), Blob(float(cu + rx) + x0, float(cv + ry) + y0, x + x0, y + y0,
+            yield colour, blob, (ox, oy), Blob(cu + rx + x0, cv + ry + y0, x + x0, y + y0,
                                                x1 + x0, y1 + y0, area, (left, top, right, bottom))
 
 
@@ -256,7 +254,7 @@ def _locate_window(rgb: np.ndarray, camera, method: str, x0: int = 0, y0: int = 
     """
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     value = None
-    position = np.asarray(camera.position, float)
+    camera = geometry.as_pinhole(camera)
     out = []
     for colour, mask, (ox, oy), blob in _components(colour_masks(hsv), x0, y0):
         if colour == "red":
@@ -271,8 +269,7 @@ def _locate_window(rgb: np.ndarray, camera, method: str, x0: int = 0, y0: int = 
             continue
         size_conf = min(1.0, blob.area / 100.0)
         score = size_conf * shape_conf * (1.0 if blob.whole else 0.8)
-        rng = float(np.linalg.norm(p - position))
-        out.append(Detection(label, (blob.x0, blob.y0, blob.x1 + 1, blob.y1 + 1), round(score, 4), rng,
-                             geometry.bearing_deg(camera, p), (float(p[0]), float(p[1]), float(p[2]))))
+        out.append(Detection(label, (blob.x0, blob.y0, blob.x1 + 1, blob.y1 + 1), round(score, 4),
+                             math.dist(p, camera.position), geometry.bearing_deg(camera, p), p))
     out.sort(key=lambda d: -d.score)
     return out

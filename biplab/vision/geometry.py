@@ -1,7 +1,9 @@
 """Known object geometry and the monocular camera geometry that turns image points into floor positions.
 
-Everything here is pure numpy. The camera is anything with the attributes and ``ray`` method of ``CameraLike``
-(``biplab.sim.camera.CameraModel`` is one), so vision never needs the simulator.
+The camera is anything with the attributes and ``ray`` method of ``CameraLike`` (``biplab.sim.camera.CameraModel``
+is one), so vision never needs the simulator. The maths is plain Python on floats: a frame needs a few dozen
+three-vector operations, for which numpy's per-call overhead (and its code, cold after every render) costs more
+than the arithmetic. ``Pinhole`` holds a camera as floats; the functions here accept it or any ``CameraLike``.
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ import math
 from typing import Protocol
 
 import numpy as np
+
+Vec3 = tuple[float, float, float]
 
 
 class CameraLike(Protocol):
@@ -27,6 +31,34 @@ class CameraLike(Protocol):
 
     def ray(self, u: float, v: float) -> np.ndarray:
         """Return the unit world direction of the ray through pixel (u, v)."""
+
+
+class Pinhole:
+    """A ``CameraLike`` held as Python floats (position and rotation as tuples), for cheap per-blob maths."""
+
+    __slots__ = ("fx", "fy", "cx", "cy", "width", "height", "position", "rotation")
+
+    def __init__(self, camera: CameraLike) -> None:
+        self.fx, self.fy, self.cx, self.cy = float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy)
+        self.width, self.height = int(camera.width), int(camera.height)
+        self.position: Vec3 = tuple(np.asarray(camera.position, float).tolist())
+        self.rotation: tuple[Vec3, Vec3, Vec3] = tuple(map(tuple, np.asarray(camera.rotation, float).tolist()))
+
+    def ray(self, u: float, v: float) -> Vec3:
+        """Return the unit world direction of the ray through pixel (u, v)."""
+        a, b = (u - self.cx) / self.fx, -(v - self.cy) / self.fy
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.rotation
+        d = (r00 * a + r01 * b - r02, r10 * a + r11 * b - r12, r20 * a + r21 * b - r22)
+        n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        return d[0] / n, d[1] / n, d[2] / n
+
+    def project(self, point: Vec3) -> tuple[float, float]:
+        """Return the pixel (u, v) of the world ``point`` (in front of the camera)."""
+        x, y, z = (p - o for p, o in zip(point, self.position))
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.rotation
+        depth = -(r02 * x + r12 * y + r22 * z)
+        return (self.cx + self.fx * (r00 * x + r10 * y + r20 * z) / depth,
+                self.cy - self.fy * (r01 * x + r11 * y + r21 * z) / depth)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,24 +91,35 @@ OBJECTS = {
 }
 
 
-def ray_to_plane(camera: CameraLike, u: float, v: float, z: float) -> np.ndarray | None:
+def as_pinhole(camera: CameraLike) -> Pinhole:
+    """Return ``camera`` as a ``Pinhole`` (itself when it already is one)."""
+    return camera if isinstance(camera, Pinhole) else Pinhole(camera)
+
+
+def ray_to_plane(camera: CameraLike, u: float, v: float, z: float) -> Vec3 | None:
     """Return where the ray through pixel (u, v) meets the horizontal plane at height ``z``, or None."""
-    d = camera.ray(u, v)
-    origin = np.asarray(camera.position, dtype=float)
-    if d[2] >= -1e-6 or origin[2] <= z:
+    camera = as_pinhole(camera)
+    dx, dy, dz = camera.ray(u, v)
+    ox, oy, oz = camera.position
+    if dz >= -1e-6 or oz <= z:
         return None  # ray parallel to or rising away from the plane, or camera below it
-    return origin + d * ((z - origin[2]) / d[2])
+    t = (z - oz) / dz
+    return ox + dx * t, oy + dy * t, oz + dz * t
 
 
-def bearing_deg(camera: CameraLike, point_world: np.ndarray) -> float:
+def bearing_deg(camera: CameraLike, point_world) -> float:
     """Return the horizontal angle (deg) from the camera's heading to ``point_world``, positive to the left."""
-    forward = -np.asarray(camera.rotation, dtype=float)[:, 2]
-    to = np.asarray(point_world, dtype=float) - np.asarray(camera.position, dtype=float)
-    heading = math.atan2(forward[1], forward[0])
-    return math.degrees(math.remainder(math.atan2(to[1], to[0]) - heading, math.tau))
+    camera = as_pinhole(camera)
+    (_, _, r02), (_, _, r12), _ = camera.rotation
+    ox, oy, _ = camera.position
+    heading = math.atan2(-r12, -r02)
+    return math.degrees(math.remainder(math.atan2(float(point_world[1]) - oy, float(point_world[0]) - ox)
+                                       - heading, math.tau))
 
 
-def depth_of(camera: CameraLike, point_world: np.ndarray) -> float:
+def depth_of(camera: CameraLike, point_world) -> float:
     """Return the depth (m) of ``point_world`` along the camera's view axis."""
-    to = np.asarray(point_world, dtype=float) - np.asarray(camera.position, dtype=float)
-    return float(-(to @ np.asarray(camera.rotation, dtype=float)[:, 2]))
+    camera = as_pinhole(camera)
+    (_, _, r02), (_, _, r12), (_, _, r22) = camera.rotation
+    x, y, z = (float(p) - o for p, o in zip(point_world, camera.position))
+    return -(x * r02 + y * r12 + z * r22)
