@@ -174,7 +174,10 @@ def _components(masks: dict[str, np.ndarray], x0: int = 0, y0: int = 0):
     for colour, mask, (rx, ry, rw, rh) in present:  # label only the part of the image holding this colour
         rx, ry = max(rx - pad, 0), max(ry - pad, 0)
         rw, rh = min(rx + rw + 2 * pad, w) - rx, min(ry + rh + 2 * pad, h) - ry
-        _, labels, stats, cents = cv2.connectedComponentsWithStats(mask[ry:ry + rh, rx:rx + rw], connectivity=8)
+        # 16-bit labels: OpenCV labels them on this thread; with 32-bit ones it wakes its thread pool, which
+        # after a render takes longer than labelling the few hundred pixels of a typical crop.
+        _, labels, stats, cents = cv2.connectedComponentsWithStatsWithAlgorithm(
+            mask[ry:ry + rh, rx:rx + rw], 8, cv2.CV_16U, cv2.CCL_DEFAULT)
         for i, ((x, y, bw, bh, area), (cu, cv)) in enumerate(zip(stats.tolist(), cents.tolist())):
             if i == 0 or area < MIN_AREA:
                 continue
