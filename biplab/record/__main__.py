@@ -108,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     from biplab.experiment import loop
     from biplab.record import DuckDBSink, FanOutSink, RecordError
     from biplab.record import rerun_layout
+    from biplab.record.background import BackgroundSink
 
     out = pathlib.Path(args.out)
     try:
@@ -143,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
             from biplab.record.rerun_sink import RerunSink
 
             sinks.insert(0, RerunSink(out))  # Rerun first: the recording holds every stride DuckDB commits
-        sink = FanOutSink(*sinks) if len(sinks) > 1 else db
+        sink = BackgroundSink(FanOutSink(*sinks) if len(sinks) > 1 else db)
     except (RecordError, ValueError) as exc:
         db.close()
         parser.error(str(exc))

@@ -12,12 +12,14 @@ the new file without the strides DuckDB did not commit.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import pathlib
 from typing import Iterable
 
 import numpy as np
+import pyarrow as pa
 
 from biplab.record import rerun_layout as layout
 from biplab.record.batch import EpisodeBatch, Rows, RunInfo, check_final_status
@@ -43,6 +45,7 @@ class RerunSink(BaseSink):
         self.jpeg_quality = int(jpeg_quality)
         self._recs: dict[str, object] = {}
         self._scenes: dict[str, Scene] = {}
+        self._pinhole_logged: dict[int, bool] = {}
         self.paths: dict[str, pathlib.Path] = {}
 
     # --- lifecycle --------------------------------------------------------------------------------------------
@@ -162,85 +165,89 @@ class RerunSink(BaseSink):
                 rr.TimeColumn("stride", sequence=np.full(len(step), stride_index, dtype=np.int64))]
 
     def _log_trace(self, rec, tr: StrideTrace, scene: Scene) -> None:
+        """Every per-tick entity of the stride in one Arrow batch (one call; Rerun splits it per entity)."""
         rr = self._rr
         if len(tr.step):
-            idx = self._indexes(tr.step, tr.sim_time_s, tr.stride_index)
+            cols = _Columns(tr.step, tr.sim_time_s, tr.stride_index)
             xyzw = tr.body_quat[..., [1, 2, 3, 0]]
             for b, body in enumerate(scene.bodies):
                 if b == 0:
                     continue  # the world body does not move
-                rec.send_columns(layout.body_path(body), indexes=idx,
-                                 columns=rr.Transform3D.columns(translation=tr.body_pos[:, b],
-                                                                quaternion=xyzw[:, b]))
+                path = layout.body_path(body)
+                cols.add(path, "Transform3D", "translation", "Translation3D", _vectors(tr.body_pos[:, b]))
+                cols.add(path, "Transform3D", "quaternion", "RotationQuat", _vectors(xyzw[:, b]))
             for j, joint in enumerate(scene.joints):
                 leg, name = layout.joint_name(joint)
                 for series, values in zip(layout.JOINT_SERIES,
                                           (tr.joint_angle_deg, tr.joint_command_deg, tr.joint_goal_deg)):
-                    rec.send_columns(layout.joint_path(leg, name, series), indexes=idx,
-                                     columns=rr.Scalars.columns(scalars=values[:, j]))
+                    cols.add(layout.joint_path(leg, name, series), "Scalars", "scalars", "Scalar",
+                             _scalars(values[:, j]))
+            ok = np.isfinite(tr.zmp).all(axis=1)
             zmp = np.column_stack([tr.zmp, np.zeros(len(tr.zmp))])
-            ok = np.isfinite(zmp).all(axis=1)
-            if ok.any():
-                rec.send_columns(layout.ZMP, indexes=self._indexes(tr.step[ok], tr.sim_time_s[ok], tr.stride_index),
-                                 columns=rr.Points3D.columns(positions=zmp[ok]))
-            rec.send_columns(layout.COM, indexes=idx, columns=rr.Points3D.columns(positions=tr.com))
-            strips = [np.column_stack([p, np.zeros(len(p))])[list(range(len(p))) + [0]] if len(p) else
-                      np.zeros((0, 3)) for p in tr.support]
-            rec.send_columns(layout.SUPPORT, indexes=idx, columns=rr.LineStrips3D.columns(strips=strips))
-        for f in tr.frames:
-            self._log_frame(rec, f, tr.stride_index)
+            cols.add(layout.ZMP, "Points3D", "positions", "Position3D", _vectors(zmp, ok))
+            cols.add(layout.COM, "Points3D", "positions", "Position3D", _vectors(tr.com))
+            cols.add(layout.SUPPORT, "LineStrips3D", "strips", "LineStrip3D", _strips(tr.support))
+            rec.send_record_batch(cols.batch())
+        if tr.frames:
+            self._log_frames(rec, tr.frames, tr.stride_index)
         if tr.events:
             ev = tr.events
             rec.send_columns(layout.EVENTS, indexes=self._indexes([e.step for e in ev], [e.sim_time_s for e in ev],
                                                                   tr.stride_index),
                              columns=rr.TextLog.columns(text=[e.text for e in ev], level=[e.level for e in ev]))
 
-    def _log_frame(self, rec, f, stride_index: int) -> None:
+    def _log_frames(self, rec, frames: list, stride_index: int) -> None:
+        """The stride's camera frames in columns: pose, JPEG image and labelled boxes (an empty row clears them)."""
+        from PIL import Image  # rerun's own JPEG encoder; imported where frames are written
+
         rr = self._rr
-        rec.set_time("step", sequence=f.step)
-        rec.set_time("sim_time", duration=f.sim_time_s)
-        rec.set_time("stride", sequence=stride_index)
-        h, w = f.rgb.shape[:2]
-        rec.log(layout.CAMERA, rr.Transform3D(translation=f.position, mat3x3=f.rotation),
-                rr.Pinhole(focal_length=list(f.focal_px), principal_point=list(f.principal_px), width=w, height=h,
-                           camera_xyz=rr.ViewCoordinates.RUB, image_plane_distance=0.25))
-        rec.log(layout.CAMERA_IMAGE, rr.Image(f.rgb).compress(jpeg_quality=self.jpeg_quality))
-        if f.detections:
-            rec.log(layout.DETECTIONS, rr.Boxes2D(array=[d.bbox for d in f.detections],
-                                                  array_format=rr.Box2DFormat.XYXY,
-                                                  labels=[f"{d.label} {d.range_m:.2f} m" for d in f.detections]))
-        else:
-            rec.log(layout.DETECTIONS, rr.Clear(recursive=False))
-        rec.reset_time()
+        idx = self._indexes([f.step for f in frames], [f.sim_time_s for f in frames], stride_index)
+        if not self._pinhole_logged.get(id(rec)):
+            f = frames[0]
+            h, w = f.rgb.shape[:2]
+            rec.log(layout.CAMERA, rr.Pinhole(focal_length=list(f.focal_px), principal_point=list(f.principal_px),
+                                              width=w, height=h, camera_xyz=rr.ViewCoordinates.RUB,
+                                              image_plane_distance=0.25), static=True)
+            self._pinhole_logged[id(rec)] = True
+        rec.send_columns(layout.CAMERA, indexes=idx, columns=rr.Transform3D.columns(
+            translation=np.array([f.position for f in frames]), mat3x3=np.array([f.rotation for f in frames])))
+        blobs = []
+        for f in frames:
+            buf = io.BytesIO()
+            Image.fromarray(f.rgb).save(buf, format="JPEG", quality=self.jpeg_quality)
+            blobs.append(buf.getvalue())
+        rec.send_columns(layout.CAMERA_IMAGE, indexes=idx, columns=rr.EncodedImage.columns(
+            blob=blobs, media_type=["image/jpeg"] * len(frames)))
+        boxes = np.array([d.bbox for f in frames for d in f.detections], dtype=float).reshape(-1, 4)
+        labels = [f"{d.label} {d.range_m:.2f} m" for f in frames for d in f.detections]
+        rec.send_columns(layout.DETECTIONS, indexes=idx, columns=rr.Boxes2D.columns(
+            centers=(boxes[:, :2] + boxes[:, 2:]) / 2, half_sizes=(boxes[:, 2:] - boxes[:, :2]) / 2,
+            labels=labels).partition([len(f.detections) for f in frames]))
 
     def _log_agents(self, rec, steps, tr: StrideTrace | None) -> None:
-        rr = self._rr
+        """Each agent's iterations (its rows of ``steps``) in one Arrow batch: a row per steps row, each agent's
+        columns empty where another agent acted."""
         if steps.num_rows == 0:
             return
         legs = np.asarray(steps.column("leg").to_pylist())
         joints = np.asarray(steps.column("joint").to_pylist())
-        step = steps.column("step").to_numpy()
-        sim_time = steps.column("sim_time_s").to_numpy()
         reward = steps.column("reward").to_numpy()
         random = steps.column("random_value").to_numpy(zero_copy_only=False).astype(float)  # nulls -> NaN
         explored = steps.column("explored").to_numpy(zero_copy_only=False).astype(float)
         stride_index = tr.stride_index if tr is not None else int(steps.column("stride")[0].as_py())
+        cols = _Columns(steps.column("step").to_numpy(), steps.column("sim_time_s").to_numpy(), stride_index)
         for leg in _AGENT_LEGS:
             for joint in _AGENT_JOINTS:
                 m = (legs == leg) & (joints == joint)
                 if not m.any():
                     continue
-                idx = self._indexes(step[m], sim_time[m], stride_index)
-                rec.send_columns(layout.agent_path(leg, joint, "reward"), indexes=idx,
-                                 columns=rr.Scalars.columns(scalars=reward[m]))
-                rec.send_columns(layout.agent_path(leg, joint, "random"), indexes=idx,
-                                 columns=rr.Scalars.columns(scalars=random[m]))
-                rec.send_columns(layout.agent_path(leg, joint, "explored"), indexes=idx,
-                                 columns=rr.Scalars.columns(scalars=explored[m]))
+                for series, values in (("reward", reward), ("random", random), ("explored", explored)):
+                    cols.add(layout.agent_path(leg, joint, series), "Scalars", "scalars", "Scalar",
+                             _scalars(values, m))
                 if tr is not None:
-                    q = tr.step_q[m]
-                    rec.send_columns(layout.agent_path(leg, joint, "q"), indexes=idx,
-                                     columns=rr.Scalars.columns(scalars=q.ravel()).partition([q.shape[1]] * len(q)))
+                    cols.add(layout.agent_path(leg, joint, "q"), "Scalars", "scalars", "Scalar",
+                             _scalars(tr.step_q, m))
+        rec.send_record_batch(cols.batch())
 
     def _event(self, rec, step: int, sim_time: float, stride_index: int, text: str,
                static_time: bool = False) -> None:
@@ -250,6 +257,71 @@ class RerunSink(BaseSink):
             return
         rec.send_columns(layout.EVENTS, indexes=self._indexes([step], [sim_time], stride_index),
                          columns=rr.TextLog.columns(text=[text], level=["INFO"]))
+
+
+class _Columns:
+    """One Arrow record batch of many entities on the three timelines (Rerun's column metadata set by hand)."""
+
+    def __init__(self, step, sim_time_s, stride_index: int):
+        step = np.asarray(step, dtype=np.int64)
+        nanos = np.round(np.asarray(sim_time_s, dtype=np.float64) * 1e9).astype(np.int64)
+        self.fields = [_index_field("step", pa.int64()), _index_field("sim_time", pa.duration("ns")),
+                       _index_field("stride", pa.int64())]
+        self.arrays = [pa.array(step), pa.array(nanos, type=pa.duration("ns")),
+                       pa.array(np.full(len(step), stride_index, dtype=np.int64))]
+
+    def add(self, entity: str, archetype: str, field: str, component_type: str, array: pa.Array) -> None:
+        """Add one component column of ``entity`` (a list per row; a null row logs nothing there)."""
+        component = f"{archetype}:{field}"
+        self.fields.append(pa.field(f"{entity}:{component}", array.type, metadata={
+            b"rerun:kind": b"data", b"rerun:entity_path": entity.encode(),
+            b"rerun:archetype": f"rerun.archetypes.{archetype}".encode(), b"rerun:component": component.encode(),
+            b"rerun:component_type": f"rerun.components.{component_type}".encode()}))
+        self.arrays.append(array)
+
+    def batch(self) -> pa.RecordBatch:
+        """The record batch."""
+        return pa.RecordBatch.from_arrays(self.arrays, schema=pa.schema(self.fields))
+
+
+def _index_field(name: str, typ) -> pa.Field:
+    return pa.field(name, typ, nullable=False, metadata={b"rerun:kind": b"index",
+                                                        b"rerun:index_name": name.encode()})
+
+
+def _lists(values: pa.Array, lengths: np.ndarray, valid: np.ndarray | None) -> pa.Array:
+    offsets = pa.array(np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32))
+    return pa.ListArray.from_arrays(offsets, values, mask=None if valid is None else pa.array(~valid))
+
+
+def _vectors(x: np.ndarray, valid: np.ndarray | None = None) -> pa.Array:
+    """(T, k) floats -> one k-vector (float32) per row; rows where ``valid`` is False are null."""
+    x = np.asarray(x, dtype=np.float32)
+    rows = x if valid is None else x[valid]
+    lengths = np.ones(len(x), dtype=np.int64) if valid is None else valid.astype(np.int64)
+    return _lists(pa.FixedSizeListArray.from_arrays(pa.array(rows.ravel()), x.shape[1]), lengths, valid)
+
+
+def _scalars(x: np.ndarray, valid: np.ndarray | None = None) -> pa.Array:
+    """(T,) or (T, k) floats -> a list of 1 or k float64 per row; rows where ``valid`` is False are null."""
+    x = np.asarray(x, dtype=np.float64)
+    x2 = x.reshape(len(x), -1)
+    rows = x2 if valid is None else x2[valid]
+    per = np.full(len(x), x2.shape[1], dtype=np.int64)
+    if valid is not None:
+        per = per * valid
+    return _lists(pa.array(rows.ravel()), per, valid)
+
+
+def _strips(polygons: list) -> pa.Array:
+    """Support polygons (k, 2 each) -> one closed floor strip per row; null where there is no contact."""
+    valid = np.array([len(p) > 0 for p in polygons], dtype=bool)
+    closed = [np.vstack([p, p[:1]]) for p in polygons if len(p)]
+    pts = np.concatenate(closed) if closed else np.zeros((0, 2))
+    pts3 = np.column_stack([pts, np.zeros(len(pts))]).astype(np.float32)
+    strip = _lists(pa.FixedSizeListArray.from_arrays(pa.array(pts3.ravel()), 3),
+                   np.array([len(c) for c in closed], dtype=np.int64), None)
+    return _lists(strip, valid.astype(np.int64), valid)
 
 
 def _property_values(config) -> dict:
