@@ -251,3 +251,24 @@ def test_fan_out_writes_to_all(tmp_path):
         assert len(_read(path, name)) == len(mem.frame(name)) > 0, name
     runs = _sorted(_read(path, "runs"), "runs")
     assert list(runs["status"]) == list(_sorted(mem.frame("runs"), "runs")["status"]) == ["complete", "failed"]
+
+
+def test_a_version_1_file_is_upgraded_in_place_and_keeps_its_rows(tmp_path):
+    path = tmp_path / "v1.duckdb"
+    with DuckDBSink(path) as db:
+        _record(db)
+    con = duckdb.connect(str(path))  # make it the version-1 layout: no rrd_path, no checkpoints table
+    con.execute("ALTER TABLE runs DROP COLUMN rrd_path")
+    con.execute("DROP TABLE checkpoints")
+    con.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
+    con.close()
+    with pytest.raises(SchemaVersionError, match="schema version 1; .*upgrades it"):
+        connect_readonly(path)
+    with DuckDBSink(path) as db:
+        assert db.upgraded_from == 1
+    con = connect_readonly(path)
+    try:
+        assert con.execute("SELECT run_id, rrd_path FROM runs").fetchall() == [("run-0", None)]
+        assert con.execute("SELECT count(*) FROM steps").fetchall()[0][0] == 3 * 20
+    finally:
+        con.close()

@@ -139,6 +139,8 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"--run-id: run {run_id!r} exists already in {db.path}")
             if rrd is not None and (out / rrd).exists():
                 raise ValueError(f"--run-id: a recording {out / rrd} exists already")
+        if rrd is not None:
+            _check_writable_dir((out / rrd).parent)
         sinks = [db]
         if rrd is not None:
             from biplab.record.rerun_sink import RerunSink
@@ -161,6 +163,18 @@ def main(argv: list[str] | None = None) -> int:
     where = f"{out / 'biplab.duckdb'}" + (f" and {out / rrd}" if rrd else "")
     print(f"run {run_id} complete in {time.perf_counter() - t0:.1f} s -> {where}")
     return 0
+
+
+def _check_writable_dir(path: pathlib.Path) -> None:
+    """Create ``path`` if needed and prove it writable; ValueError names the problem."""
+    import tempfile
+
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".biplab-probe-"):
+            pass
+    except OSError as exc:
+        raise ValueError(f"cannot write recordings in {path}: {exc.strerror or exc}") from exc
 
 
 def _json(text: str) -> dict:
