@@ -158,9 +158,10 @@ def _components(masks: dict[str, np.ndarray], x0: int = 0, y0: int = 0):
     The masks cover an image window whose top-left pixel is (x0, y0) of the image: edges are judged against the
     window's borders, and the Blob is given in image pixels (the offset of the mask stays in window pixels).
 
-    The blob mask (uint8 0/255, the blob's box plus ``pad``) is built only for red blobs, which ``identify`` needs.
-    An edge is untrusted when another object's pixel lies within 2 px of the blob and within 2 px of that edge's
-    outer line; such pixels exist only when the blob's padded box holds more object pixels than the blob itself.
+    The blob mask (uint8 0/255, the blob's box plus ``pad``) is built for red blobs, which ``identify`` needs, and
+    for blobs with neighbours. An edge is untrusted when another object's pixel lies within 2 px of the blob and
+    within 2 px of that edge's outer line; such pixels exist only when the blob's padded box holds more object
+    pixels than the blob itself.
     """
     present = [(colour, mask, cv2.boundingRect(mask)) for colour, mask in masks.items()]
     present = [p for p in present if p[2][2] and p[2][3]]
@@ -186,12 +187,13 @@ def _components(masks: dict[str, np.ndarray], x0: int = 0, y0: int = 0):
             x, y = x + rx, y + ry
             x1, y1 = x + bw - 1, y + bh - 1
             ex, ey = min(x1 + 1 + pad, w), min(y1 + 1 + pad, h)
-            blob = None
             near = any_object[oy:ey, ox:ex]
-            if colour == "red" or cv2.countNonZero(near) > area:
+            neighbours = cv2.countNonZero(near) > area  # else the padded box holds this blob's pixels only
+            blob = None
+            if colour == "red" or neighbours:
                 blob = cv2.compare(labels[ly:ly + ey - oy, lx:lx + ex - ox], i, cv2.CMP_EQ)
             left, top, right, bottom = x > 0, y > 0, x1 < w - 1, y1 < h - 1
-            if blob is not None and (left or top or right or bottom):
+            if neighbours and (left or top or right or bottom):
                 ring = cv2.bitwise_and(near, cv2.dilate(blob, _RING))  # blob and its neighbours ...
                 qx, qy, qw, qh = cv2.boundingRect(cv2.bitwise_xor(ring, blob, dst=ring))  # ... less the blob
                 if qw:  # ring pixels span columns ox+qx .. ox+qx+qw-1 and rows oy+qy .. oy+qy+qh-1

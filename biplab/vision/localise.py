@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
+from typing import NamedTuple
 
 from biplab.vision import geometry
 from biplab.vision.geometry import CameraLike, ObjectSpec, Pinhole, Vec3, ray_to_plane
 
 
-@dataclasses.dataclass(frozen=True)
-class Blob:
+class Blob(NamedTuple):
     """A connected blob: centroid (px), inclusive pixel extent and which of its edges are real object edges."""
 
     u: float
