@@ -5,7 +5,8 @@ to any table or column here is a change of ``SCHEMA_VERSION``; a database writte
 rather than silently mixed.
 
 Conventions: angles in degrees, positions in metres (world frame, x forward, y left), times in seconds, rewards
-dimensionless. ``stride`` is 1-based; ``step`` is the run's global control tick (0-based, monotonic over the run).
+dimensionless. ``stride`` is 1-based; ``step`` is the run's control tick (unique over the run, monotonic within a session; session
+i counts from i x 10,000,000 so that sessions can run in parallel).
 ``n_strides`` is the stride count of the experiment setting a row belongs to (the paper learns and executes walks of
 several lengths). Floating-point NaN is read as missing (NULL) on the way in.
 """
@@ -119,7 +120,8 @@ _STRIDE = _c("stride", "INTEGER", "", "stride within the setting, 1-based", mini
 _LEG = _c("leg", "VARCHAR", "", "leg whose joint is learning", values=LEGS)
 _JOINT = _c("joint", "VARCHAR", "", "joint of that leg", values=JOINTS)
 _EPISODE_KEY = (_RUN_ID, _PHASE, _N_STRIDES, _STRIDE, _LEG, _JOINT)
-_STEP = _c("step", "BIGINT", "ticks", "the run's global control tick, 0-based", minimum=0)
+_STEP = _c("step", "BIGINT", "ticks", "the run's control tick: session i (0-based, in the config's stride order) "
+           "counts from i x 10,000,000; the same value is the Rerun recording's step timeline", minimum=0)
 
 META = Table(
     "meta",
