@@ -34,3 +34,11 @@ def test_record_and_vision_never_load_the_simulator():
 def test_the_composer_may_load_sim_and_vision():
     loaded = _loaded_after("import biplab.experiment.vision_goal")
     assert "biplab.vision" in loaded and "biplab.sim.camera" in loaded
+
+
+def test_recording_modules_never_load_the_simulator_and_rerun_loads_only_with_its_sink():
+    loaded = _loaded_after("import biplab.record, biplab.record.background, biplab.record.trace, biplab.view")
+    assert not {m for m in loaded if m.split(".")[0] in {"mujoco", "dm_control", "rerun", "cv2"}}
+    loaded = _loaded_after("import biplab.record.rerun_sink")
+    assert "rerun" not in loaded  # imported when a RerunSink is made, not at import time
+    assert not {m for m in loaded if m.startswith(("biplab.sim", "biplab.vision", "biplab.rl", "mujoco"))}

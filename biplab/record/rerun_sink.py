@@ -46,6 +46,7 @@ class RerunSink(BaseSink):
         self._recs: dict[str, object] = {}
         self._scenes: dict[str, Scene] = {}
         self._pinhole_logged: dict[int, bool] = {}
+        self._last: dict[str, tuple[int, float, int]] = {}  # the last tick written per run (for the end event)
         self.paths: dict[str, pathlib.Path] = {}
 
     # --- lifecycle --------------------------------------------------------------------------------------------
@@ -103,7 +104,8 @@ class RerunSink(BaseSink):
         self._require_running(run_id)
         rec = self._recs.pop(run_id)
         self._status[run_id] = status
-        self._event(rec, 0, 0.0, 0, f"run {run_id} {status}", static_time=True)
+        step, sim_time, stride_index = self._last.pop(run_id, (0, 0.0, 0))
+        self._event(rec, step, sim_time, stride_index, f"run {run_id} {status}")
         rec.flush()
         rec.disconnect()
 
@@ -151,6 +153,8 @@ class RerunSink(BaseSink):
                 raise RecordError(f"run {batch.run_id!r}: write_scene must come before traced batches")
             self._log_trace(rec, trace, self._scenes[batch.run_id])
         self._log_agents(rec, steps, trace)
+        if trace is not None and len(trace.step):
+            self._last[batch.run_id] = (int(trace.step[-1]), float(trace.sim_time_s[-1]), trace.stride_index)
         rec.flush()
 
     def write_lookup(self, run_id: str, rows: Rows) -> None:
@@ -249,12 +253,8 @@ class RerunSink(BaseSink):
                              _scalars(tr.step_q, m))
         rec.send_record_batch(cols.batch())
 
-    def _event(self, rec, step: int, sim_time: float, stride_index: int, text: str,
-               static_time: bool = False) -> None:
+    def _event(self, rec, step: int, sim_time: float, stride_index: int, text: str) -> None:
         rr = self._rr
-        if static_time:
-            rec.log(layout.EVENTS, rr.TextLog(text, level="INFO"))
-            return
         rec.send_columns(layout.EVENTS, indexes=self._indexes([step], [sim_time], stride_index),
                          columns=rr.TextLog.columns(text=[text], level=["INFO"]))
 
