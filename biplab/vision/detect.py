@@ -55,7 +55,7 @@ class Detection:
             raise ValueError(f"score must be in [0, 1], got {self.score!r}")
         if not (math.isfinite(self.range_m) and self.range_m > 0):
             raise ValueError(f"range_m must be finite and > 0, got {self.range_m!r}")
-        if len(self.position_world) != 3 or not all(math.isfinite(c) for c in self.position_world):
+        if len(self.position_world) != 3 or not all(map(math.isfinite, self.position_world)):
             raise ValueError(f"position_world must be 3 finite numbers, got {self.position_world!r}")
 
 
@@ -258,15 +258,12 @@ def _locate_window(rgb: np.ndarray, camera, method: str, x0: int = 0, y0: int = 
     Blobs are found and their edges judged in window pixels, then shifted to image pixels for placement.
     """
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    value = None
     camera = geometry.as_pinhole(camera)
     out = []
     for colour, mask, (ox, oy), blob in _components(colour_masks(hsv), x0, y0):
-        if colour == "red":
-            if value is None:
-                value = cv2.extractChannel(hsv, 2)  # contiguous: the Sobel and mean below need no copies
-            roi = value[oy:oy + mask.shape[0], ox:ox + mask.shape[1]]
-            label, shape_conf = identify(colour, roi, mask, blob.whole, blob.area)
+        if colour == "red":  # the value channel of the blob's box, contiguous for the Sobel and mean
+            value = cv2.extractChannel(hsv[oy:oy + mask.shape[0], ox:ox + mask.shape[1]], 2)
+            label, shape_conf = identify(colour, value, mask, blob.whole, blob.area)
         else:
             label, shape_conf = identify(colour, None, mask, blob.whole, blob.area)
         p = localise.centre(camera, OBJECTS[label], blob, method)
