@@ -20,6 +20,10 @@ from biplab.record.schema import EPISODE_TABLES, SCHEMA_VERSION, TABLES, UPGRADE
 from biplab.record.sinks import BaseSink, DuplicateRowsError, RecordError, RunExistsError, RunStateError, UnknownRunError
 
 STORAGE_CONFIG = {"storage_compatibility_version": "v1.5.0"}
+# The writer streams: DuckDB keeps uncheckpointed rows and cached blocks in memory, which with its defaults (a 16 MB
+# WAL before each checkpoint, 80 % of RAM for the buffer pool) grows the writer by about 0.3 MB a stride. A small
+# WAL and buffer pool keep the peak flat over a run's length (python -m biplab.bench, peak_rss_100_over_25).
+WRITER_SETTINGS = ("SET checkpoint_threshold = '1MB'", "SET memory_limit = '64MB'")
 # Bytes 8..12 of every DuckDB database file.
 _MAGIC = b"DUCK"
 
@@ -71,6 +75,8 @@ def _connect(path: pathlib.Path, read_only: bool) -> duckdb.DuckDBPyConnection:
             con = duckdb.connect(str(path), read_only=True)
         else:
             con = duckdb.connect(str(path), config=dict(STORAGE_CONFIG))
+            for stmt in WRITER_SETTINGS:
+                con.execute(stmt)
     except duckdb.IOException as exc:
         text = str(exc)
         if "lock" in text.lower():

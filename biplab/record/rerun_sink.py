@@ -5,6 +5,11 @@ blueprint of ``rerun_layout``. Static data (the bodies' geoms, series styles) is
 arrives as one batch and goes out column-wise (``send_columns``, one call per entity and stride; ``rr.log`` only for
 the few camera frames), followed by a flush: a killed process leaves a file readable up to the last flushed stride.
 
+The file is written without Rerun's footer (a manifest of every chunk, kept in memory until the file closes: about
+0.3 MB a stride here, which would make memory grow with the run's length); readers and the viewer read such a file
+as a stream, exactly as they read one cut short by a crash. ``rerun rrd optimize IN -o OUT`` compacts a finished
+recording and writes it with a footer.
+
 The experiment's records reach this sink before DuckDB commits them (``FanOutSink`` order), so after a crash the
 recording holds every committed stride and possibly the one in flight; ``resume_run`` copies the old recording into
 the new file without the strides DuckDB did not commit.
@@ -57,7 +62,7 @@ class RerunSink(BaseSink):
         except OSError as exc:
             raise RecordError(f"cannot create {path.parent}: {exc.strerror or exc}") from exc
         rec = rr.RecordingStream(layout.APPLICATION_ID, recording_id=run.run_id)
-        rec.save(str(path), default_blueprint=layout.blueprint())
+        rec.save(str(path), default_blueprint=layout.blueprint(), write_footer=False)  # see the module doc
         return rec
 
     def start_run(self, run: RunInfo) -> None:
