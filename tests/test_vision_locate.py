@@ -108,6 +108,22 @@ def test_vision_core_never_imports_the_simulator():
                 assert not name.startswith("biplab.") or name.startswith("biplab.vision"), f"{path.name}: {name}"
 
 
+def test_pinhole_rays_and_projections_match_the_camera_model():
+    """geometry.Pinhole does the camera maths in plain floats; it must agree with CameraModel's numpy version."""
+    from biplab.vision import geometry
+
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        cam = CameraModel(FY, FY * 1.1, 150.0, 110.0, W, H, rng.normal(size=3), rot)
+        pin = geometry.Pinhole(cam)
+        u, v = rng.uniform(0, W), rng.uniform(0, H)
+        assert pin.ray(u, v) == pytest.approx(cam.ray(u, v), abs=1e-12)
+        point = cam.position + cam.ray(u, v) * rng.uniform(0.5, 8.0)
+        assert pin.project(tuple(point)) == pytest.approx((u, v), abs=1e-8)
+        assert geometry.depth_of(pin, point) == pytest.approx(cam.project(point)[0, 2], abs=1e-12)
+
+
 def test_window_search_gives_the_same_detections_as_the_whole_frame():
     """locate works inside the coloured pixels' window; the full-frame pass must find exactly the same."""
     import biplab.sim as sim

@@ -34,7 +34,10 @@ class CameraLike(Protocol):
 
 
 class Pinhole:
-    """A ``CameraLike`` held as Python floats (position and rotation as tuples), for cheap per-blob maths."""
+    """A ``CameraLike`` held as Python floats (position and rotation as tuples), for cheap per-blob maths.
+
+    Rays and projections follow from the pinhole intrinsics and pose, as ``biplab.sim.camera.CameraModel``'s do.
+    """
 
     __slots__ = ("fx", "fy", "cx", "cy", "width", "height", "position", "rotation")
 
