@@ -30,9 +30,10 @@ MODES = ("none", "duckdb", "rerun", "both")
 
 
 class _NullSink:
-    """No recording: accepts everything, keeps nothing."""
+    """No recording: accepts everything, keeps nothing (so the loop builds neither traces nor checkpoints)."""
 
     wants_trace = False
+    wants_checkpoints = False
 
     def start_run(self, run):  # noqa: D102 - the Sink protocol
         pass
@@ -57,9 +58,10 @@ class _NullSink:
 
 
 class _Capture(_NullSink):
-    """Keeps every batch (with its trace) as the loop hands it over."""
+    """Keeps every batch (with its trace and checkpoint) as the loop hands it over."""
 
     wants_trace = True
+    wants_checkpoints = True
 
     def __init__(self):
         self.batches, self.scene, self.run = [], None, None

@@ -88,6 +88,7 @@ class Session:
         self.step = index * STEP_BLOCK  # the next control tick's number (steps.step)
         self.stride_base = 2 * sum(config.strides[:index])  # strides of the sessions before, for the stride timeline
         self.tracing = bool(getattr(sink, "wants_trace", False))
+        self.checkpointing = bool(getattr(sink, "wants_checkpoints", True))
         self.falls = 0
         self.done: tuple[str, int] | None = None  # (phase, stride) of the last stride written
         self.iterations = {phase: {} for phase in PHASES}  # phase -> joint -> iterations per episode
@@ -303,7 +304,8 @@ class Session:
         self.sink.write_episode(EpisodeBatch(
             self.run_id, episodes=_columns(episodes_rows), steps=_columns(steps, _STEP_COLUMNS),
             q_values=q_values, gait=_columns([gait]), detections=_columns(det_rows, _DET_COLUMNS), lookup=lookup,
-            checkpoint=Checkpoint(self.n_strides, phase, stride, self.step, self.checkpoint()),
+            checkpoint=Checkpoint(self.n_strides, phase, stride, self.step, self.checkpoint())
+            if self.checkpointing else None,
             trace=rec.finish(n_actions) if rec is not None else None))
         self.last_episodes = episodes_rows
 

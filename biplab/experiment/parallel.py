@@ -21,9 +21,9 @@ QUEUE_SIZE = 8
 class QueueSink(BaseSink):
     """A worker's sink: every batch goes to the parent process, which validates and writes it."""
 
-    def __init__(self, queue, wants_trace: bool):
+    def __init__(self, queue, wants_trace: bool, wants_checkpoints: bool = True):
         super().__init__()
-        self.queue, self.wants_trace = queue, wants_trace
+        self.queue, self.wants_trace, self.wants_checkpoints = queue, wants_trace, wants_checkpoints
 
     def write_episode(self, batch) -> None:
         """Forward the batch."""

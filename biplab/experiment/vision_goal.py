@@ -41,6 +41,12 @@ class VisionGoal:
         self.last_image = None  # the latest frame (H, W, 3 uint8) and its camera model, for recorders
         self.last_camera = None
 
+    def __getstate__(self) -> dict:
+        """Pickled state (a session checkpoint) without the latest frame, which only recorders look at."""
+        state = dict(self.__dict__)
+        state["last_image"] = state["last_camera"] = None
+        return state
+
     def reset(self) -> None:
         """Forget the target's position (it has been moved)."""
         self._recent.clear()

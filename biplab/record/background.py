@@ -26,6 +26,7 @@ class BackgroundSink:
             raise ValueError(f"depth must be at least 1, got {depth!r}")
         self.sink = sink
         self.wants_trace = bool(getattr(sink, "wants_trace", False))
+        self.wants_checkpoints = bool(getattr(sink, "wants_checkpoints", True))
         self._queue: queue.Queue = queue.Queue(maxsize=depth)
         self._error: BaseException | None = None
         self._closed = False

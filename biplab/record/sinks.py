@@ -67,6 +67,8 @@ class BaseSink:
 
     # Whether the sink shows per-tick traces (batch.trace); the loop builds them only for such sinks.
     wants_trace = False
+    # Whether the sink keeps the sessions' checkpoints (batch.checkpoint, for resume); the loop skips them otherwise.
+    wants_checkpoints = True
 
     def __init__(self):
         self._status: dict[str, str] = {}
@@ -208,6 +210,7 @@ class FanOutSink(BaseSink):
             raise ValueError("FanOutSink needs at least one sink")
         self.sinks = sinks
         self.wants_trace = any(getattr(s, "wants_trace", False) for s in sinks)
+        self.wants_checkpoints = any(getattr(s, "wants_checkpoints", True) for s in sinks)
 
     def resume_run(self, run: RunInfo, committed) -> None:
         """Resume the run on every sink."""
