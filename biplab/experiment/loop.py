@@ -24,15 +24,12 @@ rolls stay with the pattern generator and the balance controllers. A fall is cou
 from __future__ import annotations
 
 import dataclasses
-import io
 import math
-import pickle
 import time
-import zlib
 
-import mujoco
 import numpy as np
 
+from biplab.experiment import checkpoint as session_state
 from biplab.experiment.config import ExperimentConfig
 from biplab.experiment.trace import StrideRecorder, scene_of
 from biplab.experiment.vision_goal import VisionGoal
@@ -319,39 +316,13 @@ class Session:
                                  q_value=float(entry.q_value)))
         return _columns(rows, ("n_strides", "leg", "joint", "state", "action", "next_state", "q_value"))
 
-    # --- checkpoints ------------------------------------------------------------------------------------------
-    _RESTORED = ("walker", "agents", "goal_fn", "watcher", "step", "falls", "done", "iterations", "wall",
-                 "_carried", "_prev_vel", "_frames_seen")
-
     def checkpoint(self) -> bytes:
-        """Everything the session needs to go on from here, as bytes: the walker, the agents (Q and lookup tables,
-        generators), the vision goal's memory, the target watcher, the counters, the task's random state and the
-        whole MuJoCo state (``mjData``, warm starts included, so the continuation is bit-identical)."""
-        buf = io.BytesIO()
-        pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
-        shared = {id(self.env): "env", id(self.physics): "physics", id(self.sink): "sink"}
-        pickler.persistent_id = lambda obj: shared.get(id(obj))
-        env = self.env
-        pickler.dump(dict({k: getattr(self, k) for k in self._RESTORED}, mjdata=self.physics.data.ptr,
-                          env_counters=(env._step_count, env._reset_next_step),
-                          task_random=env.task.random.get_state()))
-        return zlib.compress(buf.getvalue(), 1)
+        """The session's state after its last stride, as bytes (``biplab.experiment.checkpoint``)."""
+        return session_state.save(self)
 
     def restore(self, state: bytes) -> None:
         """Continue from ``checkpoint()`` bytes of a session built from the same config, index and seed."""
-        shared = {"env": self.env, "physics": self.physics, "sink": self.sink}
-        try:
-            unpickler = pickle.Unpickler(io.BytesIO(zlib.decompress(state)))
-            unpickler.persistent_load = shared.__getitem__
-            saved = unpickler.load()
-        except Exception as exc:  # a checkpoint of another biplab version, or damaged bytes
-            raise ValueError(f"the checkpoint of session {self.n_strides} cannot be read by this biplab "
-                             f"({type(exc).__name__}: {exc})") from exc
-        for key in self._RESTORED:
-            setattr(self, key, saved[key])
-        mujoco.mj_copyData(self.physics.data.ptr, self.physics.model.ptr, saved["mjdata"])
-        self.env._step_count, self.env._reset_next_step = saved["env_counters"]
-        self.env.task.random.set_state(saved["task_random"])
+        session_state.restore(self, state)
 
     def strides_left(self):
         """The (phase, stride) pairs still to walk, in order."""
