@@ -39,7 +39,7 @@ class Pinhole:
     Rays and projections follow from the pinhole intrinsics and pose, as ``biplab.sim.camera.CameraModel``'s do.
     """
 
-    __slots__ = ("fx", "fy", "cx", "cy", "width", "height", "position", "rotation")
+    __slots__ = ("cx", "cy", "fx", "fy", "height", "position", "rotation", "width")
 
     def __init__(self, camera: CameraLike) -> None:
         self.fx, self.fy, self.cx, self.cy = float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy)
