@@ -104,7 +104,7 @@ def end_to_end(strides: int, rounds: int) -> dict:
                 t0 = time.perf_counter()
                 sink = _sink(mode, pathlib.Path(tmp))
                 try:
-                    loop.run(config, sink, f"bench-{mode}-{r}", rrd_path=None)
+                    loop.run(config, sink, f"bench-{mode}-{r}", rrd_path=None, jobs=1)  # as the CLI runs it
                 finally:
                     sink.close()
                 times[mode].append(time.perf_counter() - t0)

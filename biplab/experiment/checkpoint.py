@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import io
 import pickle
-import zlib
 
 import mujoco
 
@@ -21,7 +20,7 @@ SESSION_STATE = ("walker", "agents", "goal_fn", "watcher", "step", "falls", "don
 
 
 def save(session) -> bytes:
-    """The session's state after its last stride, zlib-compressed."""
+    """The session's state after its last stride (a pickle; the sink stores it compressed)."""
     env = session.env
     buf = io.BytesIO()
     pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
@@ -29,7 +28,7 @@ def save(session) -> bytes:
     pickler.persistent_id = lambda obj: shared.get(id(obj))
     pickler.dump(dict({k: getattr(session, k) for k in SESSION_STATE}, mjdata=session.physics.data.ptr,
                       env_counters=(env._step_count, env._reset_next_step), task_random=env.task.random.get_state()))
-    return zlib.compress(buf.getvalue(), 1)
+    return buf.getvalue()
 
 
 def restore(session, state: bytes) -> None:
@@ -37,7 +36,7 @@ def restore(session, state: bytes) -> None:
     env = session.env
     shared = {"env": env, "physics": session.physics, "sink": session.sink}
     try:
-        unpickler = pickle.Unpickler(io.BytesIO(zlib.decompress(state)))
+        unpickler = pickle.Unpickler(io.BytesIO(state))
         unpickler.persistent_load = shared.__getitem__
         saved = unpickler.load()
     except Exception as exc:  # a checkpoint of another biplab version, or damaged bytes

@@ -390,12 +390,14 @@ def committed_steps(config: ExperimentConfig, checkpoints: dict) -> list[tuple[i
             for i, n in enumerate(config.strides)]
 
 
-def run(config: ExperimentConfig, sink, run_id: str, progress=None, *, jobs: int = 1,
+def run(config: ExperimentConfig, sink, run_id: str, progress=None, *, jobs: int = 0,
         resume: dict | None = None, rrd_path: str | None = None) -> list[dict]:
     """Run every session of ``config`` into ``sink`` as run ``run_id``; return the summary rows.
 
-    ``jobs`` > 1 runs the sessions in that many processes, this one writing everything they produce to ``sink``;
-    ``resume`` (stride count -> Checkpoint, as read from the database) continues an interrupted run instead.
+    ``jobs`` = 0 runs the sessions here, one after the other; ``jobs`` = N >= 1 runs them in N worker processes
+    while this one writes everything they produce to ``sink`` (the recording then never competes with the
+    simulation for Python's interpreter lock). ``resume`` (stride count -> Checkpoint, as read from the database)
+    continues an interrupted run instead of starting one.
     """
     info = RunInfo(run_id, config.seed, config.algorithm, config.to_dict(), rrd_path=rrd_path)
     if resume is None:
@@ -405,7 +407,7 @@ def run(config: ExperimentConfig, sink, run_id: str, progress=None, *, jobs: int
     resume = resume or {}
     sink.write_scene(run_id, scene_of(load(variant=config.variant).physics))
     indices = range(len(config.strides))
-    if jobs > 1 and len(config.strides) > 1:
+    if jobs >= 1:
         from biplab.experiment.parallel import run_sessions
 
         rows = run_sessions(config, sink, run_id, progress, jobs, resume)

@@ -1,7 +1,8 @@
-"""Sessions in parallel processes (``python -m biplab.record --jobs N``); this process owns every sink.
+"""Sessions in worker processes (``python -m biplab.record --jobs N``, N >= 1); this process owns every sink.
 
 Each worker runs whole sessions with a ``QueueSink`` that forwards the session's batches to this process, which
-writes them to the real sink in the order they arrive (so there is one writer: no lock errors, one Rerun file).
+writes them to the real sink in the order they arrive (so there is one writer: no lock errors, one Rerun file,
+and the writing never holds the simulating interpreter's lock).
 Sessions are independent (their own seed streams, their own tick numbers), so the tables equal those of one
 process. The queue is bounded: a worker waits when the writer falls behind, nothing piles up in memory.
 """
@@ -10,11 +11,13 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
+import os
 import queue as queue_mod
 
 from biplab.record.sinks import BaseSink
 
 _QUEUE = None  # the worker's end of the queue (set by _init_worker)
+_PARENT = None  # the recording process's pid: a worker whose parent is gone stops
 QUEUE_SIZE = 8
 
 
@@ -26,7 +29,9 @@ class QueueSink(BaseSink):
         self.queue, self.wants_trace, self.wants_checkpoints = queue, wants_trace, wants_checkpoints
 
     def write_episode(self, batch) -> None:
-        """Forward the batch."""
+        """Forward the batch (a worker whose recording process has died stops here)."""
+        if os.getppid() != _PARENT:
+            raise SystemExit("the recording process is gone")
         self.queue.put(("batch", batch))
 
     def write_scene(self, run_id: str, scene) -> None:
@@ -37,16 +42,16 @@ class QueueSink(BaseSink):
 
 
 def _init_worker(queue) -> None:
-    global _QUEUE
-    _QUEUE = queue
+    global _QUEUE, _PARENT
+    _QUEUE, _PARENT = queue, os.getppid()
 
 
-def _session(config_dict: dict, index: int, run_id: str, wants_trace: bool, checkpoint) -> list[dict]:
+def _session(config_dict: dict, index: int, run_id: str, wants: tuple[bool, bool], checkpoint) -> list[dict]:
     from biplab.experiment.config import ExperimentConfig
     from biplab.experiment.loop import run_session
 
     config = ExperimentConfig.from_mapping(config_dict)
-    sink = QueueSink(_QUEUE, wants_trace)
+    sink = QueueSink(_QUEUE, *wants)
 
     def progress(n, phase, stride):
         _QUEUE.put(("progress", (n, phase, stride)))
@@ -61,11 +66,11 @@ def run_sessions(config, sink, run_id: str, progress, jobs: int, resume: dict) -
     """Run every session of ``config`` in ``jobs`` processes, writing their batches to ``sink`` here."""
     ctx = multiprocessing.get_context("spawn")  # EGL contexts do not survive fork
     q = ctx.Queue(maxsize=QUEUE_SIZE)
-    wants_trace = bool(getattr(sink, "wants_trace", False))
+    wants = (bool(getattr(sink, "wants_trace", False)), bool(getattr(sink, "wants_checkpoints", True)))
     n = len(config.strides)
     with cf.ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=ctx, initializer=_init_worker,
                                 initargs=(q,)) as pool:
-        futures = [pool.submit(_session, config.to_dict(), i, run_id, wants_trace, resume.get(config.strides[i]))
+        futures = [pool.submit(_session, config.to_dict(), i, run_id, wants, resume.get(config.strides[i]))
                    for i in range(n)]
         try:
             _drain(q, futures, sink, progress)

@@ -27,13 +27,19 @@ def scene_of(physics) -> Scene:
 
 
 class StrideRecorder:
-    """Collects one stride tick by tick; ``finish`` returns its ``StrideTrace``."""
+    """Collects one stride tick by tick; ``finish`` returns its ``StrideTrace``.
+
+    Each tick is one flat float row (body positions and quaternions, joint angles, commands and goals, CoM, ZMP):
+    one small copy per tick, split into arrays once at the end.
+    """
 
     def __init__(self, stride_index: int) -> None:
         self.stride_index = stride_index
-        self._ticks: list[tuple] = []
+        self._rows: list[np.ndarray] = []
+        self._steps: list[int] = []
         self._support: list[np.ndarray] = []
-        self.step_q: list[tuple[float, ...]] = []  # appended by the loop, one per steps row, in row order
+        self._shape: tuple[int, int] | None = None  # (bodies, joints)
+        self.step_q: list[tuple[float, ...]] = []  # set by the loop: one per steps row, in row order
         self.frames: list[Frame] = []
         self.events: list[Event] = []
 
@@ -41,9 +47,12 @@ class StrideRecorder:
              zmp_xy: tuple[float, float], support: np.ndarray) -> None:
         """Record the state after one control tick."""
         d = physics.data
-        self._ticks.append((step, float(d.time), d.xpos.copy(), d.xquat.copy(), physics.joint_angle_array().copy(),
-                            np.array(command_deg, dtype=float), np.array(goal_deg, dtype=float),
-                            np.array(com, dtype=float), zmp_xy))
+        angles = physics.joint_angle_array()
+        if self._shape is None:
+            self._shape = (d.xpos.shape[0], len(angles))
+        self._rows.append(np.concatenate([(d.time,), d.xpos.ravel(), d.xquat.ravel(), angles, command_deg,
+                                          goal_deg, com, zmp_xy]))
+        self._steps.append(step)
         self._support.append(np.asarray(support, dtype=float).reshape(-1, 2))
 
     def frame(self, step: int, sim_time_s: float, rgb: np.ndarray, camera, detections) -> None:
@@ -61,17 +70,14 @@ class StrideRecorder:
 
     def finish(self, n_actions: int) -> StrideTrace:
         """The stride's trace."""
-        cols = list(zip(*self._ticks)) if self._ticks else [()] * 9
-        n_bodies = cols[2][0].shape[0] if self._ticks else 0
-
-        def stack(i, shape):
-            return np.array(cols[i], dtype=float).reshape((-1,) + shape)
-
-        n_joints = len(cols[4][0]) if self._ticks else 0
-        q = np.array(self.step_q, dtype=float).reshape(-1, n_actions)
-        return StrideTrace(stride_index=self.stride_index, step=np.array(cols[0], dtype=np.int64),
-                           sim_time_s=np.array(cols[1], dtype=float), body_pos=stack(2, (n_bodies, 3)),
-                           body_quat=stack(3, (n_bodies, 4)), joint_angle_deg=stack(4, (n_joints,)),
-                           joint_command_deg=stack(5, (n_joints,)), joint_goal_deg=stack(6, (n_joints,)),
-                           com=stack(7, (3,)), zmp=stack(8, (2,)), support=self._support, step_q=q,
+        b, j = self._shape or (0, 0)
+        width = 1 + 7 * b + 3 * j + 5
+        rows = np.array(self._rows, dtype=float).reshape(-1, width)
+        cuts = np.cumsum([1, 3 * b, 4 * b, j, j, j, 3])
+        t, pos, quat, angle, command, goal, com, zmp = np.split(rows, cuts, axis=1)
+        n = len(rows)
+        return StrideTrace(stride_index=self.stride_index, step=np.array(self._steps, dtype=np.int64),
+                           sim_time_s=t[:, 0], body_pos=pos.reshape(n, b, 3), body_quat=quat.reshape(n, b, 4),
+                           joint_angle_deg=angle, joint_command_deg=command, joint_goal_deg=goal, com=com, zmp=zmp,
+                           support=self._support, step_q=np.array(self.step_q, dtype=float).reshape(-1, n_actions),
                            frames=self.frames, events=self.events)

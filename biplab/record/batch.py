@@ -6,6 +6,7 @@ import dataclasses
 import datetime as _dt
 import functools
 import json
+import zlib
 from typing import Any, Mapping
 
 import pyarrow as pa
@@ -65,7 +66,8 @@ def _keys(table: pa.Table, names: tuple[str, ...]) -> set[tuple]:
 
 @dataclasses.dataclass(frozen=True)
 class Checkpoint:
-    """A session's state after its last committed stride (opaque bytes the experiment loop reads back)."""
+    """A session's state after its last committed stride (opaque bytes the experiment loop reads back); stored
+    zlib-compressed, compressed by the writer rather than by the simulating process."""
 
     n_strides: int
     phase: str
@@ -74,9 +76,14 @@ class Checkpoint:
     state: bytes
 
     def columns(self) -> dict:
-        """The checkpoints table's row, as columns."""
+        """The checkpoints table's row, as columns (the state compressed)."""
         return dict(n_strides=[self.n_strides], phase=[self.phase], stride=[self.stride],
-                    next_step=[self.next_step], state=[self.state])
+                    next_step=[self.next_step], state=[zlib.compress(self.state, 1)])
+
+    @classmethod
+    def from_row(cls, n_strides, phase, stride, next_step, state) -> "Checkpoint":
+        """A checkpoint from a checkpoints row (the state decompressed)."""
+        return cls(int(n_strides), str(phase), int(stride), int(next_step), zlib.decompress(bytes(state)))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -23,7 +23,7 @@ STORAGE_CONFIG = {"storage_compatibility_version": "v1.5.0"}
 # The writer streams: DuckDB keeps uncheckpointed rows and cached blocks in memory, which with its defaults (a 16 MB
 # WAL before each checkpoint, 80 % of RAM for the buffer pool) grows the writer by about 0.3 MB a stride. A small
 # WAL and buffer pool keep the peak flat over a run's length (python -m biplab.bench, peak_rss_100_over_25).
-WRITER_SETTINGS = ("SET checkpoint_threshold = '1MB'", "SET memory_limit = '64MB'")
+WRITER_SETTINGS = ("SET checkpoint_threshold = '4MB'", "SET memory_limit = '64MB'")
 # Bytes 8..12 of every DuckDB database file.
 _MAGIC = b"DUCK"
 
@@ -215,8 +215,7 @@ class DuckDBSink(BaseSink):
         """The latest checkpoint of each session of ``run_id``, by stride count."""
         rows = self.connection.execute(
             "SELECT n_strides, phase, stride, next_step, state FROM checkpoints WHERE run_id = ?", [run_id]).fetchall()
-        return {int(n): Checkpoint(int(n), phase, int(stride), int(step), bytes(state))
-                for n, phase, stride, step, state in rows}
+        return {int(row[0]): Checkpoint.from_row(*row) for row in rows}
 
     def resume_run(self, run: RunInfo, committed=None) -> None:
         """Mark an interrupted or failed run running again (its rows stay); a complete one raises RunStateError."""

@@ -12,7 +12,7 @@ from typing import Protocol, runtime_checkable
 
 import pyarrow as pa
 
-from biplab.record.batch import EpisodeBatch, Rows, RunInfo, check_final_status, lookup_table, utc_now
+from biplab.record.batch import Checkpoint, EpisodeBatch, Rows, RunInfo, check_final_status, lookup_table, utc_now
 from biplab.record.schema import TABLES
 
 
@@ -135,6 +135,12 @@ class MemorySink(BaseSink):
             raise RunStateError(f"run {run.run_id!r} is complete; there is nothing to resume")
         row.update(status="running", finished_at=None)
         self._status[run.run_id] = "running"
+
+    def checkpoints(self, run_id: str) -> dict:
+        """The latest checkpoint of each session of ``run_id``, by stride count."""
+        rows = [t.to_pylist()[0] for (r, _), t in self._checkpoints.items() if r == run_id]
+        return {row["n_strides"]: Checkpoint.from_row(row["n_strides"], row["phase"], row["stride"],
+                                                      row["next_step"], row["state"]) for row in rows}
 
     def write_scene(self, run_id: str, scene) -> None:
         """Keep the scene (for tests)."""
