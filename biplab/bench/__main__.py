@@ -10,13 +10,13 @@
     records (``steps`` rows, each with its share of the other tables and the trace) per second:
     ``ours_over_naive_records_per_s``. The naive recorder writes only the first ``--naive-batches`` strides (it is
     slow); records per second compare rates.
-(c) Peak memory (max RSS) of ``python -m biplab.record`` with one 100-stride session against one 25-stride session,
-    each in its own process (``peak_rss_100_over_25``); skipped with ``--no-memory``.
+(c) Peak memory of ``python -m biplab.record`` with one 100-stride session against one 25-stride session (the
+    recording process's and its worker's peak resident sets added up), ``peak_rss_100_over_25``; skipped with
+    ``--no-memory``.
 """
 
 from __future__ import annotations
 
-import os
 import pathlib
 import statistics
 import subprocess
@@ -153,23 +153,48 @@ def naive_records_per_s(cap: _Capture, n_batches: int) -> float:
     return _step_rows(batches) / seconds
 
 
+def _hwm_mb(pid: int) -> float | None:
+    """The peak resident set (VmHWM) of a live process, in MB; None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
 def peak_rss_mb(strides: int) -> float:
-    """Max RSS (MB) of ``python -m biplab.record`` with one session of ``strides`` strides, in its own process."""
+    """Peak memory (MB) of ``python -m biplab.record`` with one session of ``strides`` strides: the sum of the peak
+    resident sets of the recording process and its worker (each read from /proc until it exits)."""
+    import psutil  # a dependency of rerun-sdk
+
+    peaks: dict[int, float] = {}
     with tempfile.TemporaryDirectory(prefix="biplab-bench-") as tmp:
         proc = subprocess.Popen([sys.executable, "-m", "biplab.record", "--strides", str(strides), "--out", tmp],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        _, status, usage = os.wait4(proc.pid, 0)
-        proc.returncode = os.waitstatus_to_exitcode(status)
+        parent = psutil.Process(proc.pid)
+        while proc.poll() is None:
+            try:
+                pids = [proc.pid] + [c.pid for c in parent.children(recursive=True)]
+            except psutil.Error:
+                pids = [proc.pid]
+            for pid in pids:
+                hwm = _hwm_mb(pid)
+                if hwm is not None:
+                    peaks[pid] = max(peaks.get(pid, 0.0), hwm)
+            time.sleep(0.2)
         if proc.returncode != 0:
             raise RuntimeError(f"python -m biplab.record --strides {strides} exited {proc.returncode}")
-    return usage.ru_maxrss / 1024.0
+    return sum(peaks.values())
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit code (2 for usage errors)."""
     parser = cli.ArgumentParser(prog="python -m biplab.bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--strides", type=cli.positive_int, default=5, help="strides of the short experiment")
-    parser.add_argument("--rounds", type=cli.positive_int, default=3, help="repetitions of each mode")
+    parser.add_argument("--strides", type=cli.positive_int, default=10, help="strides of the short experiment")
+    parser.add_argument("--rounds", type=cli.positive_int, default=5, help="repetitions of each mode")
     parser.add_argument("--naive-batches", type=cli.positive_int, default=2, help="strides the naive recorder writes")
     parser.add_argument("--no-memory", action="store_true", help="skip the 25- vs 100-stride memory comparison")
     parser.add_argument("--json", action="store_true", help="print one JSON object")

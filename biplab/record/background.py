@@ -1,7 +1,8 @@
 """BackgroundSink: a sink's writes on a thread of their own, so that recording overlaps the simulation.
 
 DuckDB's inserts and Rerun's encoding and file writes run in native code without Python's global lock, so on a
-second core they cost the experiment loop almost nothing. Calls keep their order; ``write_episode`` returns once
+second core they cost the experiment loop almost nothing; the writer thread runs at a lower priority (``nice``),
+so that it takes the CPU the simulation leaves idle rather than competing with it. Calls keep their order; ``write_episode`` returns once
 the stride is queued (at most ``depth`` strides wait: memory stays bounded and the loop slows down to the
 writer's pace rather than hoarding); every other call waits until everything before it is written. A write that
 fails is raised by the next call, and nothing after it is written. A crash (SIGKILL) loses at most the ``depth``
@@ -10,6 +11,7 @@ strides still queued, and never separates a stride's rows from its checkpoint: `
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 
@@ -21,9 +23,10 @@ _STOP = object()
 class BackgroundSink:
     """Wraps a sink; its calls run in order on one writer thread."""
 
-    def __init__(self, sink, depth: int = 1):
+    def __init__(self, sink, depth: int = 1, nice: int = 10):
         if depth < 1:
             raise ValueError(f"depth must be at least 1, got {depth!r}")
+        self.nice = nice
         self.sink = sink
         self.wants_trace = bool(getattr(sink, "wants_trace", False))
         self.wants_checkpoints = bool(getattr(sink, "wants_checkpoints", True))
@@ -34,6 +37,10 @@ class BackgroundSink:
         self._thread.start()
 
     def _work(self) -> None:
+        try:  # the writer yields the CPU to the simulation; on Linux a thread's priority is its own
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), self.nice)
+        except (AttributeError, OSError):
+            pass
         while True:
             item = self._queue.get()
             try:
