@@ -18,7 +18,7 @@ from biplab.record.sinks import BaseSink
 
 _QUEUE = None  # the worker's end of the queue (set by _init_worker)
 _PARENT = None  # the recording process's pid: a worker whose parent is gone stops
-QUEUE_SIZE = 8
+QUEUE_SIZE = 2  # batches (and progress notes) in flight: what a SIGKILL of this process can lose before a commit
 
 
 class QueueSink(BaseSink):
