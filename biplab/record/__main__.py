@@ -156,8 +156,14 @@ def main(argv: list[str] | None = None) -> int:
           + (f", {args.jobs} jobs" if args.jobs > 1 else ""), file=sys.stderr)
     progress = _progress()
     progress.state["parallel"] = args.jobs > 1
-    with sink:
-        summary = loop.run(config, sink, run_id, progress=progress, jobs=args.jobs, resume=resume, rrd_path=rrd)
+    try:
+        with sink:
+            summary = loop.run(config, sink, run_id, progress=progress, jobs=args.jobs, resume=resume,
+                               rrd_path=rrd)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: run {run_id} keeps every stride written so far; continue it with "
+              f"python -m biplab.record --resume {run_id} --out {out}", file=sys.stderr)
+        return 130
     print(file=sys.stderr)
     print(summary_table(summary))
     where = f"{out / 'biplab.duckdb'}" + (f" and {out / rrd}" if rrd else "")
