@@ -13,12 +13,12 @@ The goal changes from step to step (walking, turning, stopping), so the agent se
 the goal (angle - goal, discretised into bins): its lookup table then holds one policy for every stride. Every
 control tick (10 ms) the agent picks an angle increment (at most ``max_step_deg``) that is sent to the joint's servo
 instead of the pattern generator's reference; iterations are the ticks it used. The hierarchy is the order of the
-windows: the first joint of ``joint_order`` (the hip) works in the first half of the swing, the second (the knee)
-from mid-swing and the third (the ankle) from five eighths, both until touch-down; a joint outside its window
-follows the pattern generator, and one that has reached its goal holds it until its window closes. An episode ends
-when the goal is reached (the iterations stop counting) or when its window closes. The stance leg and the ankle
-rolls stay with the pattern generator and the balance controllers. A fall is counted, ends the step's episodes
-(fell = true), and the robot is reset; the session continues.
+windows: the first joint of ``joint_order`` (the hip) works in the first three eighths of the swing, the second (the
+knee) from mid-swing to three quarters and the third (the ankle) from eleven sixteenths until touch-down; a joint
+outside its window follows the pattern generator, and one that has reached its goal holds it until its window
+closes. An episode ends when the goal is reached (the iterations stop counting) or when its window closes. The
+stance leg and the ankle rolls stay with the pattern generator and the balance controllers. A fall is counted, ends
+the step's episodes (fell = true), and the robot is reset; the session continues.
 """
 
 from __future__ import annotations
@@ -345,10 +345,13 @@ class Session:
 
 
 # Each joint's episode window within the swing (fractions from lift-off to touch-down), by its place in
-# joint_order: the first (the hip) swings the leg forward in the first half; the second (the knee) extends it for
-# touch-down in the second half, and the third (the ankle) starts an eighth later and levels the sole by touch-down.
-# The goal of an episode is the pattern generator's reference at the end of its window.
-SWING_WINDOWS = ((0.0, 0.5), (0.5, 1.0), (0.625, 1.0))
+# joint_order: the first (the hip) swings the leg forward in the first three eighths; the second (the knee) extends
+# it from mid-swing to three quarters, and the third (the ankle) levels the sole from eleven sixteenths to
+# touch-down. The goal of an episode is the pattern generator's reference at the end of its window, and an agent
+# (up to max_step_deg a tick) reaches it well before the window closes, then holds it: with long windows the swing
+# leg got to its end-of-window pose about 20 ticks ahead of the rest of the body and spun the stance foot, so the
+# windows are short, keeping each goal close in time to the pattern.
+SWING_WINDOWS = ((0.0, 0.375), (0.5, 0.75), (0.6875, 1.0))
 MIN_STEP_M = 0.05  # a step shorter than this (turning in place, closing the feet) is not a stride's step
 _KEY = ("phase", "n_strides", "stride", "leg", "joint")
 _STEP_FIELDS = ("iteration", "step", "sim_time_s", "state", "action", "next_state", "angle_deg", "goal_deg",
