@@ -7,6 +7,7 @@ import sys
 import time
 
 import duckdb
+import psutil
 import pytest
 import rerun as rr
 
@@ -28,6 +29,13 @@ def _differing_rows(con, table, a, b, drop=""):
     return con.execute(q, [a, b]).fetchall()[0][0] + con.execute(q, [b, a]).fetchall()[0][0]
 
 
+def _alive(proc):
+    try:
+        return proc.is_running() and proc.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
 def _reward_rows(path, leg, joint):
     store = rr.chunk.RrdReader(str(path)).stream().collect()
     return store.reader(index="step", contents=f"/agents/{leg}/{joint}/reward").to_pandas().step.tolist()
@@ -45,8 +53,12 @@ def runs(tmp_path_factory):
         assert proc.poll() is None, "the recording ended before it could be killed"
         time.sleep(0.05)
     time.sleep(0.3)
+    workers = psutil.Process(proc.pid).children(recursive=True)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
+    deadline = time.time() + 10
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
     db = out / "biplab.duckdb"
     con = duckdb.connect(str(db), read_only=True)
     after_kill = dict(
@@ -56,6 +68,8 @@ def runs(tmp_path_factory):
         iterations=con.execute("SELECT coalesce(sum(iterations), 0) FROM episodes").fetchall()[0][0],
         checkpoints=con.execute("SELECT n_strides, phase, stride FROM checkpoints").fetchall())
     con.close()
+    after_kill["workers"] = len(workers)
+    after_kill["orphans"] = [w.pid for w in workers if _alive(w)]
     after_kill["rrd"] = {(leg, joint): set(_reward_rows(out / "runs" / "killed.rrd", leg, joint))
                          for leg in ("left", "right") for joint in ("hip", "knee", "ankle")}
     resumed = _record(out, "--resume", "killed")
@@ -67,6 +81,7 @@ def runs(tmp_path_factory):
 def test_a_killed_run_keeps_whole_strides_and_a_readable_recording(runs):
     _, k, *_ = runs
     assert k["status"] == [("running",)]  # nobody could finish it
+    assert k["workers"] >= 1 and k["orphans"] == []  # the worker stops once its recording process is gone
     assert k["per_stride"] and all(n == 6 for *_, n in k["per_stride"])  # six episodes a stride, nothing partial
     assert len(k["steps"]) == k["iterations"]
     assert (3, "execute", 3) in k["checkpoints"]  # the first session finished before the kill

@@ -30,15 +30,26 @@ class QueueSink(BaseSink):
 
     def write_episode(self, batch) -> None:
         """Forward the batch (a worker whose recording process has died stops here)."""
-        if os.getppid() != _PARENT:
-            raise SystemExit("the recording process is gone")
-        self.queue.put(("batch", batch))
+        _put(("batch", batch))
 
     def write_scene(self, run_id: str, scene) -> None:
         """The parent writes the scene."""
 
     def close(self) -> None:
         """Nothing to release."""
+
+
+def _put(item) -> None:
+    """Put on the queue to the recording process, waiting while it is full; end this worker if that process has
+    died (nothing here is worth keeping without it, and the pool's own pipes would keep an orphan waiting)."""
+    while True:
+        if os.getppid() != _PARENT:
+            os._exit(1)
+        try:
+            _QUEUE.put(item, timeout=0.5)
+            return
+        except queue_mod.Full:
+            continue
 
 
 def _init_worker(queue) -> None:
@@ -54,12 +65,12 @@ def _session(config_dict: dict, index: int, run_id: str, wants: tuple[bool, bool
     sink = QueueSink(_QUEUE, *wants)
 
     def progress(n, phase, stride):
-        _QUEUE.put(("progress", (n, phase, stride)))
+        _put(("progress", (n, phase, stride)))
 
     try:
         return run_session(config, index, sink, run_id, progress, checkpoint)
     finally:
-        _QUEUE.put(("done", index))
+        _put(("done", index))
 
 
 def run_sessions(config, sink, run_id: str, progress, jobs: int, resume: dict) -> list[list[dict]]:
