@@ -100,3 +100,26 @@ def test_camera_frames_detections_and_events(recorded):
     events = _frame(store, layout.EVENTS)
     text = " ".join(t for row in events[f"{layout.EVENTS}:TextLog:text"] for t in row)
     assert "learn stride 1" in text and "execute stride 2" in text
+
+
+def test_resume_sets_a_damaged_recording_aside_and_records_anew(tmp_path):
+    from biplab.record.rerun_sink import RerunSink
+    from biplab.record.synthetic import synthetic_episode, synthetic_run
+
+    sink = RerunSink(tmp_path)
+    run = synthetic_run("cut")
+    sink.start_run(run)
+    for stride in (1, 2, 3):
+        sink.write_episode(synthetic_episode("cut", stride=stride, step0=100 * stride))
+    sink.close()
+    path = tmp_path / "runs" / "cut.rrd"
+    path.write_bytes(path.read_bytes()[:-100])  # a crash in the middle of a write
+    with pytest.warns(RuntimeWarning, match="could not be read to its end"):
+        sink = RerunSink(tmp_path)
+        sink.resume_run(run, [(0, 250)])
+    sink.write_episode(synthetic_episode("cut", stride=3, step0=300))
+    sink.finish_run("cut", "complete")
+    assert (tmp_path / "runs" / "cut.before-resume.rrd").exists()
+    assert not (tmp_path / "runs" / "cut.rrd.resuming").exists()
+    store = rr.chunk.RrdReader(str(path)).stream().collect()
+    assert _frame(store, "/agents/right/hip/reward").step.min() == 300  # the resumed strides, readable

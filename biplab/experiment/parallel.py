@@ -55,6 +55,15 @@ def _put(item) -> None:
 def _init_worker(queue) -> None:
     global _QUEUE, _PARENT
     _QUEUE, _PARENT = queue, os.getppid()
+    try:  # Linux: die with the recording process, even while idle in the pool's own pipe
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != _PARENT:  # it died before the line above
+        os._exit(1)
 
 
 def _session(config_dict: dict, index: int, run_id: str, wants: tuple[bool, bool], checkpoint) -> list[dict]:

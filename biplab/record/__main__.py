@@ -164,6 +164,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\ninterrupted: run {run_id} keeps every stride written so far; continue it with "
               f"python -m biplab.record --resume {run_id} --out {out}", file=sys.stderr)
         return 130
+    except (RecordError, ValueError, RuntimeError, OSError) as exc:  # a worker died, a disk filled, ...
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        print(f"\n{parser.prog}: run {run_id} failed ({type(exc).__name__}: {first}); the strides written so far "
+              f"are kept: python -m biplab.record --resume {run_id} --out {out}", file=sys.stderr)
+        return 1
     print(file=sys.stderr)
     print(summary_table(summary))
     where = f"{out / 'biplab.duckdb'}" + (f" and {out / rrd}" if rrd else "")

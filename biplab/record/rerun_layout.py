@@ -25,6 +25,7 @@ CAMERA = "/world/camera"  # the camera's pose and pinhole (its frustum shows in 
 CAMERA_IMAGE = "/world/camera/image"  # JPEG frames at the vision rate
 DETECTIONS = "/world/camera/detections"  # labelled 2D boxes
 EVENTS = "/events"
+RUN_EVENTS = "/events/run"  # the run's start, resumes and end (kept whole when a run is resumed)
 JOINT_SERIES = ("angle", "commanded", "goal")
 AGENT_SERIES = ("reward", "random", "explored", "q")
 

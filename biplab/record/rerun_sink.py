@@ -21,6 +21,7 @@ import io
 import json
 import os
 import pathlib
+import warnings
 from typing import Iterable
 
 import numpy as np
@@ -50,7 +51,7 @@ class RerunSink(BaseSink):
         self.jpeg_quality = int(jpeg_quality)
         self._recs: dict[str, object] = {}
         self._scenes: dict[str, Scene] = {}
-        self._pinhole_logged: dict[int, bool] = {}
+        self._pinhole_logged: set = set()  # recording streams whose (static) pinhole is logged
         self._last: dict[str, tuple[int, float, int]] = {}  # the last tick written per run (for the end event)
         self.paths: dict[str, pathlib.Path] = {}
 
@@ -89,13 +90,22 @@ class RerunSink(BaseSink):
         ranges = [(int(lo), int(hi)) for lo, hi in committed]
         tmp = path.with_name(path.name + ".resuming")
         rec = self._open(run, tmp)
-        if path.exists():
-            old = self._rr.chunk.RrdReader(str(path)).stream()
-            rec.send_chunks(c for c in old if _keep_chunk(c, ranges))
+        try:
+            if path.exists():
+                old = self._rr.chunk.RrdReader(str(path)).stream()
+                rec.send_chunks(c for c in old if _keep_chunk(c, ranges))
+        except (RuntimeError, OSError, ValueError) as exc:  # cut mid-message by the crash: keep it aside, go on
+            rec.disconnect()
+            tmp.unlink(missing_ok=True)
+            kept = path.with_name(f"{run.run_id}.before-resume.rrd")
+            os.replace(path, kept)
+            warnings.warn(f"{path} could not be read to its end ({exc}); it is kept as {kept} (open both in the "
+                          f"viewer: they are one recording) and the resumed run is recorded anew", RuntimeWarning)
+            rec = self._open(run, tmp)
         rec.flush()
         os.replace(tmp, path)  # the open stream follows the file: from here on the run's path holds both
         self._register(run, rec, path)
-        self._event(rec, max((hi for _, hi in ranges), default=0), 0.0, 0, f"run {run.run_id} resumed")
+        self._event(rec, max((hi for lo, hi in ranges if hi >= lo), default=0), 0.0, 0, f"run {run.run_id} resumed")
         rec.flush()
 
     def _register(self, run: RunInfo, rec, path: pathlib.Path) -> None:
@@ -193,7 +203,7 @@ class RerunSink(BaseSink):
                              _scalars(values[:, j]))
             ok = np.isfinite(tr.zmp).all(axis=1)
             zmp = np.column_stack([tr.zmp, np.zeros(len(tr.zmp))])
-            cols.add(layout.ZMP, "Points3D", "positions", "Position3D", _vectors(zmp, ok))
+            cols.add(layout.ZMP, "Points3D", "positions", "Position3D", _vectors(zmp, ok, clear=True))
             cols.add(layout.COM, "Points3D", "positions", "Position3D", _vectors(tr.com))
             cols.add(layout.SUPPORT, "LineStrips3D", "strips", "LineStrip3D", _strips(tr.support))
             rec.send_record_batch(cols.batch())
@@ -211,13 +221,13 @@ class RerunSink(BaseSink):
 
         rr = self._rr
         idx = self._indexes([f.step for f in frames], [f.sim_time_s for f in frames], stride_index)
-        if not self._pinhole_logged.get(id(rec)):
+        if rec not in self._pinhole_logged:
             f = frames[0]
             h, w = f.rgb.shape[:2]
             rec.log(layout.CAMERA, rr.Pinhole(focal_length=list(f.focal_px), principal_point=list(f.principal_px),
                                               width=w, height=h, camera_xyz=rr.ViewCoordinates.RUB,
                                               image_plane_distance=0.25), static=True)
-            self._pinhole_logged[id(rec)] = True
+            self._pinhole_logged.add(rec)
         rec.send_columns(layout.CAMERA, indexes=idx, columns=rr.Transform3D.columns(
             translation=np.array([f.position for f in frames]), mat3x3=np.array([f.rotation for f in frames])))
         blobs = []
@@ -259,8 +269,9 @@ class RerunSink(BaseSink):
         rec.send_record_batch(cols.batch())
 
     def _event(self, rec, step: int, sim_time: float, stride_index: int, text: str) -> None:
+        """A run-level event (start, resume, end) on its own entity."""
         rr = self._rr
-        rec.send_columns(layout.EVENTS, indexes=self._indexes([step], [sim_time], stride_index),
+        rec.send_columns(layout.RUN_EVENTS, indexes=self._indexes([step], [sim_time], stride_index),
                          columns=rr.TextLog.columns(text=[text], level=["INFO"]))
 
 
@@ -299,12 +310,14 @@ def _lists(values: pa.Array, lengths: np.ndarray, valid: np.ndarray | None) -> p
     return pa.ListArray.from_arrays(offsets, values, mask=None if valid is None else pa.array(~valid))
 
 
-def _vectors(x: np.ndarray, valid: np.ndarray | None = None) -> pa.Array:
-    """(T, k) floats -> one k-vector (float32) per row; rows where ``valid`` is False are null."""
+def _vectors(x: np.ndarray, valid: np.ndarray | None = None, clear: bool = False) -> pa.Array:
+    """(T, k) floats -> one k-vector (float32) per row; rows where ``valid`` is False are null (nothing logged
+    there), or with ``clear`` empty (the view shows nothing there, e.g. no ZMP without contact)."""
     x = np.asarray(x, dtype=np.float32)
     rows = x if valid is None else x[valid]
     lengths = np.ones(len(x), dtype=np.int64) if valid is None else valid.astype(np.int64)
-    return _lists(pa.FixedSizeListArray.from_arrays(pa.array(rows.ravel()), x.shape[1]), lengths, valid)
+    return _lists(pa.FixedSizeListArray.from_arrays(pa.array(rows.ravel()), x.shape[1]), lengths,
+                  None if clear else valid)
 
 
 def _scalars(x: np.ndarray, valid: np.ndarray | None = None) -> pa.Array:
@@ -319,14 +332,14 @@ def _scalars(x: np.ndarray, valid: np.ndarray | None = None) -> pa.Array:
 
 
 def _strips(polygons: list) -> pa.Array:
-    """Support polygons (k, 2 each) -> one closed floor strip per row; null where there is no contact."""
+    """Support polygons (k, 2 each) -> one closed floor strip per row; none (an empty row) without contact."""
     valid = np.array([len(p) > 0 for p in polygons], dtype=bool)
     closed = [np.vstack([p, p[:1]]) for p in polygons if len(p)]
     pts = np.concatenate(closed) if closed else np.zeros((0, 2))
     pts3 = np.column_stack([pts, np.zeros(len(pts))]).astype(np.float32)
     strip = _lists(pa.FixedSizeListArray.from_arrays(pa.array(pts3.ravel()), 3),
                    np.array([len(c) for c in closed], dtype=np.int64), None)
-    return _lists(strip, valid.astype(np.int64), valid)
+    return _lists(strip, valid.astype(np.int64), None)
 
 
 def _property_values(config) -> dict:
@@ -343,7 +356,7 @@ def _property_values(config) -> dict:
 
 
 def _keep_chunk(chunk, ranges: list[tuple[int, int]]) -> bool:
-    if chunk.is_static or "step" not in chunk.timeline_names:
+    if chunk.is_static or "step" not in chunk.timeline_names or chunk.entity_path == layout.RUN_EVENTS:
         return True
     steps = chunk.to_record_batch().column("step")
     first = min(s for s in steps.to_pylist() if s is not None)
