@@ -63,8 +63,7 @@ class NaiveRecorder:
                 q = tr.body_quat[t, b]
                 rec.log(layout.body_path(body), rr.Transform3D(translation=tr.body_pos[t, b],
                                                                quaternion=rr.Quaternion(xyzw=q[[1, 2, 3, 0]])))
-            for j, joint in enumerate(scene.joints):
-                leg, name = layout.joint_name(joint)
+            for j, (leg, name) in enumerate(scene.joints):
                 for series, values in zip(layout.JOINT_SERIES,
                                           (tr.joint_angle_deg, tr.joint_command_deg, tr.joint_goal_deg)):
                     rec.log(layout.joint_path(leg, name, series), rr.Scalars(float(values[t, j])))

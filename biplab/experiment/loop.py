@@ -55,7 +55,7 @@ class _Episode:
     start: float
     wall0: float
     steps: list = dataclasses.field(default_factory=list)
-    q_rows: list = dataclasses.field(default_factory=list)  # Q(state, .) before each step's update, per step
+    q_rows: list = dataclasses.field(default_factory=list)  # Q(state, .) before each step's update (when traced)
     held: float | None = None  # the goal, held once reached
     closed: bool = False  # its row has been written (a reached episode stays open, held, until its window ends)
 
@@ -67,7 +67,7 @@ class Session:
                  sink) -> None:
         """Build session ``index`` of ``config`` (its environment, walker and agents) from its own seed sequence."""
         n_strides = config.strides[index]
-        self.config, self.index, self.n_strides, self.run_id, self.sink = config, index, n_strides, run_id, sink
+        self.config, self.n_strides, self.run_id, self.sink = config, n_strides, run_id, sink
         env_seed, *agent_seeds = seed_seq.spawn(1 + 2 * len(body.RL_JOINTS))
         self.env = load(seed=int(env_seed.generate_state(1)[0]), variant=config.variant)
         self.env.reset()
@@ -179,14 +179,15 @@ class Session:
                 ep.steps.append((len(ep.steps), step_no, physics.data.time, d.state, d.action, tr.next_state,
                                  float(angles[ep.index]), ep.goal, tr.reward, d.random_value, d.explored,
                                  tr.q_value, zx, zy, zin))
-                ep.q_rows.append(d.q_values)
-                if rec is not None and d.forced:
-                    rec.event(step_no, physics.data.time, f"stuck rule moved {ep.leg} {joint} on", "WARN")
+                if rec is not None:
+                    ep.q_rows.append(d.q_values)
+                    if d.forced:
+                        rec.event(step_no, physics.data.time, f"stuck rule moved {ep.leg} {joint} on", "WARN")
                 if tr.reached_goal:
                     ep.held = ep.goal
                     self._close({joint: ep}, phase, stride, episodes_rows, q_rows, fell=False, keep=open_eps)
             if rec is not None:
-                rec.tick(step_no, physics, ref, goals, com, (zx, zy), hull)
+                rec.tick(step_no, physics, angles, ref, goals, com, (zx, zy), hull)
             self._detections(phase, stride, step_no, det_rows, rec)
             if ts.last():  # a fall: end the step's episodes, count it, start again from the start pose
                 self.falls += 1

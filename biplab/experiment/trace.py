@@ -9,6 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from biplab.record.trace import Detection, Event, Frame, Geom, Scene, StrideTrace
+from biplab.sim import body
+
+_PAPER_NAME = {dof: joint for joint, dof in body.RL_DOF.items()}  # hip_pitch -> hip, ...
 
 
 def scene_of(physics) -> Scene:
@@ -23,7 +26,8 @@ def scene_of(physics) -> Scene:
                           kind=int(m.geom_type[i]), size=tuple(float(v) for v in m.geom_size[i]),
                           pos=tuple(float(v) for v in m.geom_pos[i]), quat=tuple(float(v) for v in m.geom_quat[i]),
                           rgba=tuple(float(v) for v in rgba)))
-    return Scene(bodies=bodies, geoms=tuple(geoms), joints=tuple(physics.joint_names()))
+    joints = tuple((leg, _PAPER_NAME.get(dof, dof)) for leg, dof in (n.split("_", 1) for n in physics.joint_names()))
+    return Scene(bodies=bodies, geoms=tuple(geoms), joints=joints)
 
 
 class StrideRecorder:
@@ -43,11 +47,10 @@ class StrideRecorder:
         self.frames: list[Frame] = []
         self.events: list[Event] = []
 
-    def tick(self, step: int, physics, command_deg: np.ndarray, goal_deg: np.ndarray, com: np.ndarray,
-             zmp_xy: tuple[float, float], support: np.ndarray) -> None:
-        """Record the state after one control tick."""
+    def tick(self, step: int, physics, angles: np.ndarray, command_deg: np.ndarray, goal_deg: np.ndarray,
+             com: np.ndarray, zmp_xy: tuple[float, float], support: np.ndarray) -> None:
+        """Record the state after one control tick (``angles``: the measured joint angles, degrees)."""
         d = physics.data
-        angles = physics.joint_angle_array()
         if self._shape is None:
             self._shape = (d.xpos.shape[0], len(angles))
         self._rows.append(np.concatenate([(d.time,), d.xpos.ravel(), d.xquat.ravel(), angles, command_deg,

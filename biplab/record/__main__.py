@@ -14,6 +14,7 @@ written before it: ``--resume RUN_ID`` goes on from there, and the finished tabl
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import pathlib
 import re
 import sys
@@ -25,13 +26,13 @@ from biplab import cli
 _RUN_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
 
 
-def _progress(stream=sys.stderr):
+def _progress(parallel: bool, stream=sys.stderr):
     """A progress display: one bar per session, or one line of every session's state when they run in parallel."""
     state = {"key": None, "t0": time.perf_counter(), "all": {}}
 
     def show(n: int, phase: str, stride: int) -> None:
         state["all"][n] = (phase, stride)
-        if len(state["all"]) > 1 and state["parallel"]:
+        if parallel:
             line = " | ".join(f"{k}: {p[:5]} {s}/{k}" for k, (p, s) in sorted(state["all"].items()))
             stream.write(f"\r  {line}  {time.perf_counter() - state['t0']:6.1f} s")
             stream.flush()
@@ -47,8 +48,6 @@ def _progress(stream=sys.stderr):
                      f"{time.perf_counter() - state['t0']:6.1f} s")
         stream.flush()
 
-    state["parallel"] = False
-    show.state = state
     return show
 def summary_table(rows: list[dict]) -> str:
     """Format the per-(stride count, joint) summary as a text table."""
@@ -128,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"--resume: no run {run_id!r} in {db.path}")
             if row["status"] == "complete":
                 raise ValueError(f"--resume: run {run_id!r} is complete; there is nothing to resume")
-            config = ExperimentConfig.from_mapping(_json(row["config"]))
+            config = ExperimentConfig.from_mapping(json.loads(row["config"]))
             resume = db.checkpoints(run_id)
             rrd = row["rrd_path"]
         else:
@@ -139,8 +138,6 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"--run-id: run {run_id!r} exists already in {db.path}")
             if rrd is not None and (out / rrd).exists():
                 raise ValueError(f"--run-id: a recording {out / rrd} exists already")
-        if rrd is not None:
-            _check_writable_dir((out / rrd).parent)
         sinks = [db]
         if rrd is not None:
             from biplab.record.rerun_sink import RerunSink
@@ -154,8 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     verb = "resuming" if resume is not None else "run"
     print(f"{verb} {run_id}: strides {list(config.strides)}, algorithm {config.algorithm}, seed {config.seed}"
           + (f", {args.jobs} jobs" if args.jobs > 1 else ""), file=sys.stderr)
-    progress = _progress()
-    progress.state["parallel"] = args.jobs > 1
+    progress = _progress(parallel=args.jobs > 1)
     try:
         with sink:
             summary = loop.run(config, sink, run_id, progress=progress, jobs=args.jobs, resume=resume,
@@ -174,24 +170,6 @@ def main(argv: list[str] | None = None) -> int:
     where = f"{out / 'biplab.duckdb'}" + (f" and {out / rrd}" if rrd else "")
     print(f"run {run_id} complete in {time.perf_counter() - t0:.1f} s -> {where}")
     return 0
-
-
-def _check_writable_dir(path: pathlib.Path) -> None:
-    """Create ``path`` if needed and prove it writable; ValueError names the problem."""
-    import tempfile
-
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".biplab-probe-"):
-            pass
-    except OSError as exc:
-        raise ValueError(f"cannot write recordings in {path}: {exc.strerror or exc}") from exc
-
-
-def _json(text: str) -> dict:
-    import json
-
-    return json.loads(text)
 
 
 if __name__ == "__main__":

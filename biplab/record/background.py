@@ -102,30 +102,23 @@ class BackgroundSink:
         self._queue.join()
         self._raise()
 
-    def open_runs(self) -> list[str]:
-        """Runs started and not finished (after the queue is written)."""
-        self._queue.join()
-        return self.sink.open_runs()
+    def _stop(self) -> None:
+        """Write everything queued and end the thread."""
+        if not self._closed:
+            self._queue.join()
+            self._closed = True
+            self._queue.put(_STOP)
+            self._thread.join()
 
     def close(self) -> None:
         """Write everything queued, stop the thread and close the sink; idempotent."""
-        if self._closed:
-            return
-        self._queue.join()
-        self._closed = True
-        self._queue.put(_STOP)
-        self._thread.join()
+        self._stop()
         self.sink.close()
 
     def __enter__(self):
         return self
 
     def __exit__(self, exc_type, exc, tb):
-        status = "failed" if exc_type is not None and not issubclass(exc_type, KeyboardInterrupt) else "interrupted"
-        try:
-            self._queue.join()
-            for run_id in self.sink.open_runs():
-                self.sink.finish_run(run_id, status)
-        finally:
-            self.close()
-        return False
+        """Write everything queued, then let the sink finish its open runs and close (as its own context does)."""
+        self._stop()
+        return self.sink.__exit__(exc_type, exc, tb)

@@ -50,13 +50,6 @@ def geom_path(body: str, geom: str) -> str:
     return f"{body_path(body)}/{geom}"
 
 
-def joint_name(joint: str) -> tuple[str, str]:
-    """``left_hip_pitch`` -> (left, hip): the learning joints by their paper names, the others by their DOF name."""
-    leg, dof = joint.split("_", 1)
-    paper = {"hip_pitch": "hip", "knee_pitch": "knee", "ankle_pitch": "ankle"}
-    return leg, paper.get(dof, dof)
-
-
 def joint_path(leg: str, joint: str, series: str) -> str:
     """``/joints/{leg}/{joint}/{angle|commanded|goal}`` (degrees, every control step)."""
     if series not in JOINT_SERIES:

@@ -21,6 +21,7 @@ import io
 import json
 import os
 import pathlib
+import tempfile
 import warnings
 from typing import Iterable
 
@@ -29,12 +30,12 @@ import pyarrow as pa
 
 from biplab.record import rerun_layout as layout
 from biplab.record.batch import EpisodeBatch, Rows, RunInfo, check_final_status
+from biplab.record.schema import JOINTS, LEGS
 from biplab.record.sinks import BaseSink, RecordError, RunExistsError
 from biplab.record.trace import (GEOM_BOX, GEOM_CAPSULE, GEOM_CYLINDER, GEOM_ELLIPSOID, GEOM_PLANE, GEOM_SPHERE,
                                  Scene, StrideTrace)
 
 FLOOR_HALF_SIZE_M = 10.0  # an infinite MuJoCo plane is drawn as a 20 m square
-_AGENT_LEGS, _AGENT_JOINTS = ("left", "right"), ("hip", "knee", "ankle")
 
 
 class RerunSink(BaseSink):
@@ -54,14 +55,11 @@ class RerunSink(BaseSink):
         self._pinhole_logged: set = set()  # recording streams whose (static) pinhole is logged
         self._last: dict[str, tuple[int, float, int]] = {}  # the last tick written per run (for the end event)
         self.paths: dict[str, pathlib.Path] = {}
+        _check_writable_dir(self.out_dir / layout.RUNS_DIR)
 
     # --- lifecycle --------------------------------------------------------------------------------------------
     def _open(self, run: RunInfo, path: pathlib.Path):
         rr = self._rr
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise RecordError(f"cannot create {path.parent}: {exc.strerror or exc}") from exc
         rec = rr.RecordingStream(layout.APPLICATION_ID, recording_id=run.run_id)
         rec.save(str(path), default_blueprint=layout.blueprint(), write_footer=False)  # see the module doc
         return rec
@@ -141,13 +139,12 @@ class RerunSink(BaseSink):
             body = scene.bodies[0] if geom.kind == GEOM_PLANE else geom.body
             rec.log(layout.FLOOR if geom.kind == GEOM_PLANE else layout.geom_path(body, geom.name),
                     _shape(rr, geom), static=True)
-        for joint in scene.joints:
-            leg, name = layout.joint_name(joint)
+        for leg, name in scene.joints:
             for series, width in zip(layout.JOINT_SERIES, (2.0, 1.0, 1.0)):
                 rec.log(layout.joint_path(leg, name, series), rr.SeriesLines(names=f"{name} {series}",
                                                                             widths=width), static=True)
-        for leg in _AGENT_LEGS:
-            for joint in _AGENT_JOINTS:
+        for leg in LEGS:
+            for joint in JOINTS:
                 rec.log(layout.agent_path(leg, joint, "reward"), rr.SeriesLines(names="reward"), static=True)
                 rec.log(layout.agent_path(leg, joint, "random"), rr.SeriesPoints(names="random value",
                                                                                  marker_sizes=2.0), static=True)
@@ -195,8 +192,7 @@ class RerunSink(BaseSink):
                 path = layout.body_path(body)
                 cols.add(path, "Transform3D", "translation", "Translation3D", _vectors(tr.body_pos[:, b]))
                 cols.add(path, "Transform3D", "quaternion", "RotationQuat", _vectors(xyzw[:, b]))
-            for j, joint in enumerate(scene.joints):
-                leg, name = layout.joint_name(joint)
+            for j, (leg, name) in enumerate(scene.joints):
                 for series, values in zip(layout.JOINT_SERIES,
                                           (tr.joint_angle_deg, tr.joint_command_deg, tr.joint_goal_deg)):
                     cols.add(layout.joint_path(leg, name, series), "Scalars", "scalars", "Scalar",
@@ -255,8 +251,8 @@ class RerunSink(BaseSink):
         explored = steps.column("explored").to_numpy(zero_copy_only=False).astype(float)
         stride_index = tr.stride_index if tr is not None else int(steps.column("stride")[0].as_py())
         cols = _Columns(steps.column("step").to_numpy(), steps.column("sim_time_s").to_numpy(), stride_index)
-        for leg in _AGENT_LEGS:
-            for joint in _AGENT_JOINTS:
+        for leg in LEGS:
+            for joint in JOINTS:
                 m = (legs == leg) & (joints == joint)
                 if not m.any():
                     continue
@@ -340,6 +336,16 @@ def _strips(polygons: list) -> pa.Array:
     strip = _lists(pa.FixedSizeListArray.from_arrays(pa.array(pts3.ravel()), 3),
                    np.array([len(c) for c in closed], dtype=np.int64), None)
     return _lists(strip, valid.astype(np.int64), None)
+
+
+def _check_writable_dir(path: pathlib.Path) -> None:
+    """Create ``path`` if needed and prove it writable; RecordError names the problem."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".biplab-probe-"):
+            pass
+    except OSError as exc:
+        raise RecordError(f"cannot write recordings in {path}: {exc.strerror or exc}") from exc
 
 
 def _property_values(config) -> dict:

@@ -38,7 +38,9 @@ class Scene:
 
     bodies: tuple[str, ...]
     geoms: tuple[Geom, ...]
-    joints: tuple[str, ...]  # actuated joint names, in the column order of StrideTrace's joint arrays
+    # The actuated joints as (leg, name) in the column order of StrideTrace's joint arrays: the learning joints by
+    # their paper names (hip, knee, ankle), the others by their degree of freedom (hip_yaw, hip_roll, ankle_roll).
+    joints: tuple[tuple[str, str], ...]
 
 
 @dataclasses.dataclass(frozen=True)
