@@ -68,6 +68,8 @@ class Physics(mujoco.Physics):
         super()._reload_from_data(data)
         self._biplab_idx = None  # the model may have changed: rebuild the index cache on first use
         self._raw = data.ptr  # the raw mujoco.MjData: per-tick accessors skip dm_control's attribute wrappers
+        self._forces_at = None  # the instant (time, qpos) the contact forces were last solved for
+        self._scratch = None  # a data copy the contact forces are solved in
 
     # Cached index arrays (ints into raw data arrays) keep per-tick accessors cheap.
     def _indices(self):
@@ -177,12 +179,31 @@ class Physics(mujoco.Physics):
         return self._raw.subtree_linvel[idx].copy()
 
     # --- contacts -------------------------------------------------------------------------------------------
+    def _contact_data(self):
+        """The data to read contact forces from: a scratch copy with the forces of the current contacts.
+
+        dm_control's step ends with ``mj_step1``: the contacts are those of the new state, but ``efc_force`` is
+        still the previous solve's, laid out for the previous contacts, so where the contact set changed it is
+        stale or uninitialised memory. The skipped forward stages (actuation, acceleration, constraint) run on a
+        copy, once per simulated instant, so that nothing the controllers read changes.
+        """
+        data = self._raw
+        instant = (data.time, data.qpos.tobytes())  # time alone repeats after a reset
+        if self._forces_at != instant:
+            if self._scratch is None:
+                self._scratch = mj.MjData(self.model.ptr)
+            mj.mj_copyData(self._scratch, self.model.ptr, data)
+            mj.mj_forwardSkip(self.model.ptr, self._scratch, mj.mjtStage.mjSTAGE_VEL, 1)
+            self._forces_at = instant
+        return self._scratch
+
     def foot_contacts(self) -> list[tuple[str, np.ndarray, float]]:
         """Return (leg, world point, normal force N) for every foot-floor contact."""
         data = self._raw
         ncon = data.ncon
         if ncon == 0:
             return []
+        forces = self._contact_data()
         idx = self._indices()
         floor, feet = idx["floor"], idx["feet"]
         geoms = data.contact.geom[:ncon].tolist()
@@ -198,7 +219,7 @@ class Physics(mujoco.Physics):
                 continue
             if leg is None:
                 continue
-            mj.mj_contactForce(self.model.ptr, data, i, force)  # contact frame: force[0] is the normal force
+            mj.mj_contactForce(self.model.ptr, forces, i, force)  # contact frame: force[0] is the normal force
             out.append((leg, pos[i].copy(), float(force[0])))
         return out
 
