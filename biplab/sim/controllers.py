@@ -124,6 +124,11 @@ class ControllerConfig:
         """Return the names of the controllers that are on."""
         return tuple(name for name in CONTROLLER_NAMES if getattr(self, name))
 
+    @property
+    def needs_jacobians(self) -> bool:
+        """True when a law on reads the plan's pelvis-shift Jacobians (``gait.PatternGenerator.plan(jacobians=)``)."""
+        return self.zmp_compensator or self.pelvis_swing
+
 
 class OnlineControllers:
     """Applies the enabled laws to a step plan, tick by tick, from the robot's sensors.
@@ -162,6 +167,8 @@ class OnlineControllers:
 
     def start(self, plan) -> None:
         """Begin a new step plan."""
+        if self.config.needs_jacobians and plan.jac_forward is None:
+            raise ValueError("the ZMP compensator and the pelvis swing controller need a plan with jacobians=True")
         self.plan = plan
         self.tick_index = 0
         self._held = 0

@@ -115,8 +115,8 @@ class StepPlan:
 
     swing_leg: str | None  # None: standing in double support
     joints_deg: np.ndarray  # (N, J) joint references, paper convention, ``body.joint_names(variant)`` order
-    jac_forward: np.ndarray  # (N, J) d(reference)/d(pelvis shift forward), deg/m
-    jac_lateral: np.ndarray  # (N, J) d(reference)/d(pelvis shift left), deg/m
+    jac_forward: np.ndarray | None  # (N, J) d(reference)/d(pelvis shift forward), deg/m; None: planned without
+    jac_lateral: np.ndarray | None  # (N, J) d(reference)/d(pelvis shift left), deg/m; None: planned without
     stage: np.ndarray  # (N,) 1..5, see STAGE_NAMES
     zmp_ref: np.ndarray  # (N, 2) planned ZMP, world
     com: np.ndarray  # (N, 2) planned CoM
@@ -237,11 +237,13 @@ class PatternGenerator:
 
     # --- one step --------------------------------------------------------------------------------------------
     def plan(self, feet: dict, steps: list[tuple[str, Foot]], com0: np.ndarray,
-             stand_ticks: int | None = None, lean0: float = 0.0) -> StepPlan:
+             stand_ticks: int | None = None, lean0: float = 0.0, jacobians: bool = True) -> StepPlan:
         """Plan the first of ``steps`` (a horizon of (swing leg, landing)), or a stand of ``stand_ticks``.
 
         ``feet`` are the current footholds (measured), ``com0`` the CoM (x, y) the plan starts from and ``lean0``
-        the torso's measured lean toward its left (rad): the sway strategy continues from it.
+        the torso's measured lean toward its left (rad): the sway strategy continues from it. ``jacobians=False``
+        leaves out the references' pelvis-shift Jacobians (two thirds of the plan's cost; only the ZMP compensator
+        and the pelvis swing controller read them): ``jac_forward`` and ``jac_lateral`` are then None.
         """
         cfg = self.config
         if steps:
@@ -295,15 +297,18 @@ class PatternGenerator:
         pelvis = np.column_stack([mid_x + forward * c - lateral * s, mid_y + forward * s + lateral * c, pelvis_yaw])
         pitch = np.full(n, math.radians(cfg.torso_pitch_deg))
         joints = self._references(pelvis, tilt, pitch, ankle, foot_yaw)
-        eps = 0.005  # m: finite-difference Jacobians for the ZMP compensator's pelvis shifts
-        fwd = np.column_stack([c, s, np.zeros(n)])
-        left = np.column_stack([-s, c, np.zeros(n)])
-        jac_fwd = (self._references(pelvis + eps * fwd, tilt, pitch, ankle, foot_yaw) - joints) / eps
-        if self.sway:
-            jac_lat = (self._references(pelvis, tilt + eps / cfg.torso_lever_m, pitch, ankle, foot_yaw) - joints) / eps
-        else:
-            jac_lat = (self._references(pelvis + eps * left, np.arctan2(lateral + eps, cfg.hip_height_m), pitch,
-                                        ankle, foot_yaw) - joints) / eps
+        jac_fwd = jac_lat = None
+        if jacobians:
+            eps = 0.005  # m: finite-difference Jacobians for the ZMP compensator's pelvis shifts
+            fwd = np.column_stack([c, s, np.zeros(n)])
+            left = np.column_stack([-s, c, np.zeros(n)])
+            jac_fwd = (self._references(pelvis + eps * fwd, tilt, pitch, ankle, foot_yaw) - joints) / eps
+            if self.sway:
+                jac_lat = (self._references(pelvis, tilt + eps / cfg.torso_lever_m, pitch, ankle, foot_yaw)
+                           - joints) / eps
+            else:
+                jac_lat = (self._references(pelvis + eps * left, np.arctan2(lateral + eps, cfg.hip_height_m), pitch,
+                                            ankle, foot_yaw) - joints) / eps
 
         stage = np.ones(n, dtype=np.int8)
         if swing is not None:

@@ -13,25 +13,35 @@ import numpy as np
 from biplab.sim import body
 
 
+def _rotations(angle: np.ndarray, axis: int) -> np.ndarray:
+    """Return rotation matrices (N, 3, 3) by ``angle`` about coordinate axis ``axis`` (0 x, 1 y, 2 z), right-handed.
+
+    Filled in place: these run on every step plan, where stacking N x 9 entries cost more than the arithmetic.
+    """
+    c, s = np.cos(angle), np.sin(angle)
+    out = np.zeros(np.shape(c) + (3, 3), dtype=np.result_type(c))
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]  # the plane the rotation turns: i toward j
+    out[..., axis, axis] = 1.0
+    out[..., i, i] = c
+    out[..., i, j] = -s
+    out[..., j, i] = s
+    out[..., j, j] = c
+    return out
+
+
 def rot_z(yaw: np.ndarray) -> np.ndarray:
     """Return rotation matrices (N, 3, 3) about +z."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    z, o = np.zeros_like(yaw), np.ones_like(yaw)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+    return _rotations(yaw, 2)
 
 
 def rot_x(roll: np.ndarray) -> np.ndarray:
     """Return rotation matrices (N, 3, 3) about +x."""
-    c, s = np.cos(roll), np.sin(roll)
-    z, o = np.zeros_like(roll), np.ones_like(roll)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+    return _rotations(roll, 0)
 
 
 def rot_y(pitch: np.ndarray) -> np.ndarray:
     """Return rotation matrices (N, 3, 3) about +y (MuJoCo's sense: +z turns toward +x)."""
-    c, s = np.cos(pitch), np.sin(pitch)
-    z, o = np.zeros_like(pitch), np.ones_like(pitch)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+    return _rotations(pitch, 1)
 
 
 def pelvis_rotation(roll: np.ndarray, pitch_forward: np.ndarray, yaw: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ compliant servos of eq. (1) track; walking controllers live outside the task (``
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 import os
 
@@ -89,60 +90,104 @@ def make_physics(variant: str = "10dof", design: body.Design | None = None) -> "
     return Physics.from_model(wrapper.MjModel(build_spec(variant, design).compile()))
 
 
+@dataclasses.dataclass(frozen=True)
+class ModelIndices:
+    """Every name -> index lookup the accessors need, resolved once per compiled model (``Physics.indices``).
+
+    Addresses that are consecutive are slices (numpy views, no gather); ``of`` builds them with
+    ``mujoco.mj_name2id`` on the model, so they hold for that model only: ``Physics`` rebuilds them whenever
+    dm_control (re)loads a model.
+    """
+
+    joint_names: tuple[str, ...]  # the actuated hinges, MJCF order
+    qpos: slice | np.ndarray  # their qpos addresses
+    qvel: slice | np.ndarray  # their dof addresses
+    torso: int  # body id of the torso (the robot's root)
+    floor: int  # geom id
+    feet: dict[int, str]  # foot geom id -> leg
+    foot_body: tuple[int, ...]  # body ids of the feet, ``body.LEGS`` order
+    robot_geoms: frozenset[int]  # geoms of the robot's bodies
+    non_foot_geoms: frozenset[int]  # robot geoms other than the soles
+    object_geom: dict[str, int]  # object label -> its geom id
+    mocap: tuple[int, ...]  # mocap ids of the objects, ``OBJECT_LABELS`` order
+    gyro: slice  # sensordata of the torso IMU's gyro
+    accel: slice  # ... and accelerometer
+    touch: slice | np.ndarray  # the eight sole load cells: left then right, toe_out, toe_in, heel_out, heel_in
+
+    @classmethod
+    def of(cls, model: mj.MjModel) -> "ModelIndices":
+        """Resolve the indices on a compiled ``mujoco.MjModel``; KeyError names a missing element."""
+        def ident(kind: mj.mjtObj, name: str) -> int:
+            i = mj.mj_name2id(model, kind, name)
+            if i < 0:
+                raise KeyError(f"the model has no {kind.name[6:].lower()} named {name!r}")
+            return i
+
+        body_id = lambda name: ident(mj.mjtObj.mjOBJ_BODY, name)  # noqa: E731
+        geom_id = lambda name: ident(mj.mjtObj.mjOBJ_GEOM, name)  # noqa: E731
+        hinges = [j for j in range(model.njnt) if model.jnt_type[j] == int(mj.mjtJoint.mjJNT_HINGE)]
+        torso = body_id("torso")
+        robot = frozenset(g for g in range(model.ngeom) if model.body_rootid[model.geom_bodyid[g]] == torso)
+        feet = {geom_id(name): leg for name, leg in zip(FOOT_GEOMS, body.LEGS)}
+
+        def sensor(name: str) -> slice:
+            sid = ident(mj.mjtObj.mjOBJ_SENSOR, name)
+            adr = int(model.sensor_adr[sid])
+            return slice(adr, adr + int(model.sensor_dim[sid]))
+
+        touch = [sensor(f"{leg}_touch_{corner}").start for leg in body.LEGS
+                 for corner in ("toe_out", "toe_in", "heel_out", "heel_in")]
+        return cls(
+            joint_names=tuple(mj.mj_id2name(model, mj.mjtObj.mjOBJ_JOINT, j) for j in hinges),
+            qpos=_as_slice([int(model.jnt_qposadr[j]) for j in hinges]),
+            qvel=_as_slice([int(model.jnt_dofadr[j]) for j in hinges]),
+            torso=torso,
+            floor=geom_id("floor"),
+            feet=feet,
+            foot_body=tuple(body_id(f"{leg}_foot") for leg in body.LEGS),
+            robot_geoms=robot,
+            non_foot_geoms=robot - set(feet),
+            object_geom={label: geom_id(label) for label in OBJECT_LABELS},
+            mocap=tuple(int(model.body_mocapid[body_id(label)]) for label in OBJECT_LABELS),
+            gyro=sensor("torso_gyro"),
+            accel=sensor("torso_accel"),
+            touch=_as_slice(touch),
+        )
+
+
+def _as_slice(addresses: list[int]) -> slice | np.ndarray:
+    """Return consecutive addresses as a slice, others as an index array (both select the same elements)."""
+    if addresses and addresses == list(range(addresses[0], addresses[0] + len(addresses))):
+        return slice(addresses[0], addresses[0] + len(addresses))
+    return np.array(addresses, dtype=int)
+
+
 class Physics(mujoco.Physics):
     """Physics with named accessors for the biped, its feet and the arena objects."""
 
     def _reload_from_data(self, data) -> None:
+        # dm_control's hook for a (re)loaded model (its suite's quadruped.Physics caches there too): every
+        # name -> index lookup is resolved here, once per model, so the per-tick accessors only index arrays.
         super()._reload_from_data(data)
-        self._biplab_idx = None  # the model may have changed: rebuild the index cache on first use
         self._raw = data.ptr  # the raw mujoco.MjData: per-tick accessors skip dm_control's attribute wrappers
+        self._raw_model = data.model.ptr
+        self._idx = ModelIndices.of(self._raw_model)
         self._forces_at = None  # the instant (time, qpos) the contact forces were last solved for
         self._scratch = None  # a data copy the contact forces are solved in
 
-    # Cached index arrays (ints into raw data arrays) keep per-tick accessors cheap.
-    def _indices(self):
-        cache = self._biplab_idx
-        if cache is None:
-            m = self.model
-            jid = [j for j in range(m.njnt) if m.jnt_type[j] == 3]  # the actuated hinges, MJCF order
-            foot_body = [m.name2id(f"{leg}_foot", "body") for leg in body.LEGS]
-            robot_geoms = {i for i in range(m.ngeom) if m.geom_bodyid[i] in self._robot_bodies()}
-            cache = {
-                "joint_names": tuple(m.id2name(j, "joint") for j in jid),
-                "qpos": np.array([m.jnt_qposadr[j] for j in jid]),
-                "qvel": np.array([m.jnt_dofadr[j] for j in jid]),
-                "torso": m.name2id("torso", "body"),
-                "floor": m.name2id("floor", "geom"),
-                "feet": {m.name2id(name, "geom"): leg for name, leg in zip(FOOT_GEOMS, body.LEGS)},
-                "foot_body": foot_body,
-                "robot_geoms": robot_geoms,
-                "objects": [m.name2id(label, "body") for label in OBJECT_LABELS],
-                "object_geoms": {m.name2id(label, "geom"): label for label in OBJECT_LABELS},
-                "mocap": [int(m.body_mocapid[m.name2id(label, "body")]) for label in OBJECT_LABELS],
-                "robot_geom_mask": np.isin(np.arange(m.ngeom), sorted(robot_geoms)),
-                "non_foot_mask": np.isin(np.arange(m.ngeom), sorted(robot_geoms))
-                & ~np.isin(np.arange(m.ngeom), [m.name2id(n, "geom") for n in FOOT_GEOMS]),
-                "gyro": _sensor_slice(m, "torso_gyro"),
-                "accel": _sensor_slice(m, "torso_accel"),
-                "touch": np.array([m.sensor_adr[m.name2id(f"{leg}_touch_{corner}", "sensor")]
-                                   for leg in body.LEGS
-                                   for corner in ("toe_out", "toe_in", "heel_out", "heel_in")]),
-            }
-            self._biplab_idx = cache
-        return cache
-
-    def _robot_bodies(self) -> set[int]:
-        torso = self.model.name2id("torso", "body")
-        return {i for i in range(self.model.nbody) if self.model.body_rootid[i] == torso}
+    @property
+    def indices(self) -> ModelIndices:
+        """The model's name -> index lookups (ids and addresses into the raw ``mujoco`` arrays)."""
+        return self._idx
 
     # --- joints ---------------------------------------------------------------------------------------------
     def joint_names(self) -> tuple[str, ...]:
         """Return the actuated joints in MJCF order (``body.joint_names(variant)``)."""
-        return self._indices()["joint_names"]
+        return self._idx.joint_names
 
     def joint_angle_array(self) -> np.ndarray:
         """Return the joint angles in degrees (paper convention, ``joint_names()`` order)."""
-        return np.degrees(self._raw.qpos[self._indices()["qpos"]])
+        return np.degrees(self._raw.qpos[self._idx.qpos])
 
     def joint_angles(self) -> dict[str, float]:
         """Return the joint angles in degrees by joint name (paper convention)."""
@@ -150,7 +195,7 @@ class Physics(mujoco.Physics):
 
     def joint_velocity_array(self) -> np.ndarray:
         """Return the joint velocities in deg/s."""
-        return np.degrees(self._raw.qvel[self._indices()["qvel"]])
+        return np.degrees(self._raw.qvel[self._idx.qvel])
 
     def hip_offset(self) -> float:
         """Return the lateral distance of each hip joint from the torso's mid-plane (m), from the model."""
@@ -159,24 +204,28 @@ class Physics(mujoco.Physics):
     # --- torso ----------------------------------------------------------------------------------------------
     def torso_position(self) -> np.ndarray:
         """Return the torso frame origin (the hip line's midpoint) in world coordinates (m)."""
-        return self._raw.xpos[self._indices()["torso"]].copy()
+        return self._raw.xpos[self._idx.torso].copy()
 
     def torso_quaternion(self) -> np.ndarray:
         """Return the torso orientation as a unit quaternion (w, x, y, z)."""
-        return self._raw.xquat[self._indices()["torso"]].copy()
+        return self._raw.xquat[self._idx.torso].copy()
 
     def torso_rotation(self) -> np.ndarray:
         """Return the torso rotation matrix (3, 3), columns the torso axes in world coordinates."""
-        return self._raw.xmat[self._indices()["torso"]].reshape(3, 3).copy()
+        return self._raw.xmat[self._idx.torso].reshape(3, 3).copy()
+
+    def torso_upright(self) -> float:
+        """Return the world z component of the torso's z axis: 1 upright, 0 lying."""
+        return float(self._raw.xmat[self._idx.torso, 8])
 
     def torso_yaw(self) -> float:
         """Return the heading of the torso's x axis in the floor plane (rad)."""
-        xm = self._raw.xmat[self._indices()["torso"]]
+        xm = self._raw.xmat[self._idx.torso]
         return math.atan2(xm[3], xm[0])
 
     def torso_pitch_roll(self) -> tuple[float, float]:
         """Return the torso's forward pitch and its lateral tilt toward its left (rad), heading removed."""
-        xm = self._raw.xmat[self._indices()["torso"]]
+        xm = self._raw.xmat[self._idx.torso]
         yaw = math.atan2(xm[3], xm[0])
         c, s = math.cos(yaw), math.sin(yaw)
         up_fwd = xm[2] * c + xm[5] * s  # torso z axis along the heading
@@ -185,30 +234,29 @@ class Physics(mujoco.Physics):
 
     def torso_height(self) -> float:
         """Return the height of the torso origin (hip line) above the floor (m)."""
-        return float(self._raw.xpos[self._indices()["torso"], 2])
+        return float(self._raw.xpos[self._idx.torso, 2])
 
     def gyro(self) -> np.ndarray:
         """Return the torso IMU's angular velocity in its own frame (rad/s)."""
-        return self._raw.sensordata[self._indices()["gyro"]].copy()
+        return self._raw.sensordata[self._idx.gyro].copy()
 
     def accelerometer(self) -> np.ndarray:
         """Return the torso IMU's specific force in its own frame (m/s^2)."""
-        return self._raw.sensordata[self._indices()["accel"]].copy()
+        return self._raw.sensordata[self._idx.accel].copy()
 
     def foot_touch(self) -> np.ndarray:
         """Return the eight sole load-cell readings (N): left then right, toe_out, toe_in, heel_out, heel_in."""
-        return self._raw.sensordata[self._indices()["touch"]].copy()
+        return self._raw.sensordata[self._idx.touch].copy()
 
     # --- whole body -----------------------------------------------------------------------------------------
     def center_of_mass(self) -> np.ndarray:
         """Return the robot's centre of mass (m)."""
-        return self._raw.subtree_com[self._indices()["torso"]].copy()
+        return self._raw.subtree_com[self._idx.torso].copy()
 
     def center_of_mass_velocity(self) -> np.ndarray:
         """Return the robot's centre-of-mass velocity (m/s), from the free joint's linear momentum."""
-        idx = self._indices()["torso"]
-        mj.mj_subtreeVel(self.model.ptr, self.data.ptr)  # fills subtree_linvel; cheap, and needs no sensor
-        return self._raw.subtree_linvel[idx].copy()
+        mj.mj_subtreeVel(self._raw_model, self._raw)  # fills subtree_linvel; cheap, and needs no sensor
+        return self._raw.subtree_linvel[self._idx.torso].copy()
 
     # --- contacts -------------------------------------------------------------------------------------------
     def _contact_data(self):
@@ -223,9 +271,9 @@ class Physics(mujoco.Physics):
         instant = (data.time, data.qpos.tobytes())  # time alone repeats after a reset
         if self._forces_at != instant:
             if self._scratch is None:
-                self._scratch = mj.MjData(self.model.ptr)
-            mj.mj_copyData(self._scratch, self.model.ptr, data)
-            mj.mj_forwardSkip(self.model.ptr, self._scratch, mj.mjtStage.mjSTAGE_VEL, 1)
+                self._scratch = mj.MjData(self._raw_model)
+            mj.mj_copyData(self._scratch, self._raw_model, data)
+            mj.mj_forwardSkip(self._raw_model, self._scratch, mj.mjtStage.mjSTAGE_VEL, 1)
             self._forces_at = instant
         return self._scratch
 
@@ -236,10 +284,10 @@ class Physics(mujoco.Physics):
         if ncon == 0:
             return []
         forces = self._contact_data()
-        idx = self._indices()
-        floor, feet = idx["floor"], idx["feet"]
-        geoms = data.contact.geom[:ncon].tolist()
-        pos = data.contact.pos[:ncon]
+        floor, feet, model = self._idx.floor, self._idx.feet, self._raw_model
+        contact = data.contact
+        geoms = contact.geom[:ncon].tolist()
+        pos = contact.pos[:ncon]
         out = []
         force = np.zeros(6)
         for i, (a, b) in enumerate(geoms):  # a handful of contacts: a plain loop over raw arrays
@@ -251,7 +299,7 @@ class Physics(mujoco.Physics):
                 continue
             if leg is None:
                 continue
-            mj.mj_contactForce(self.model.ptr, forces, i, force)  # contact frame: force[0] is the normal force
+            mj.mj_contactForce(model, forces, i, force)  # contact frame: force[0] is the normal force
             out.append((leg, pos[i].copy(), float(force[0])))
         return out
 
@@ -276,34 +324,36 @@ class Physics(mujoco.Physics):
 
     def foot_poses(self) -> dict[str, tuple[np.ndarray, float]]:
         """Return each foot's ankle position (m) and yaw (rad)."""
-        idx = self._indices()
         out = {}
-        for leg, b in zip(body.LEGS, idx["foot_body"]):
+        for leg, b in zip(body.LEGS, self._idx.foot_body):
             xm = self._raw.xmat[b]
             out[leg] = (self._raw.xpos[b].copy(), math.atan2(xm[3], xm[0]))
         return out
 
     def non_foot_floor_contact(self) -> bool:
         """Return True when any robot geom other than a foot touches the floor."""
-        data = self.data.ptr
-        if data.ncon == 0:
+        data = self._raw
+        ncon = data.ncon
+        if ncon == 0:
             return False
-        idx = self._indices()
-        floor, non_foot = idx["floor"], idx["non_foot_mask"]
-        for a, b in data.contact.geom[:data.ncon].tolist():  # a handful of contacts: a plain loop is cheapest
-            if (a == floor and non_foot[b]) or (b == floor and non_foot[a]):
+        floor, non_foot = self._idx.floor, self._idx.non_foot_geoms
+        for a, b in data.contact.geom[:ncon].tolist():  # a handful of contacts: a plain loop is cheapest
+            if (a == floor and b in non_foot) or (b == floor and a in non_foot):
                 return True
         return False
 
     def touching(self, label: str) -> bool:
         """Return True when any robot geom touches the object ``label``."""
-        data = self.data.ptr
-        if data.ncon == 0:
+        gid = self._idx.object_geom.get(label)
+        if gid is None:
+            raise ValueError(f"label must be one of {OBJECT_LABELS}, got {label!r}")
+        data = self._raw
+        ncon = data.ncon
+        if ncon == 0:
             return False
-        robot = self._indices()["robot_geom_mask"]
-        gid = self.model.name2id(label, "geom")
-        for a, b in data.contact.geom[:data.ncon].tolist():
-            if (a == gid and robot[b]) or (b == gid and robot[a]):
+        robot = self._idx.robot_geoms
+        for a, b in data.contact.geom[:ncon].tolist():
+            if (a == gid and b in robot) or (b == gid and a in robot):
                 return True
         return False
 
@@ -314,40 +364,33 @@ class Physics(mujoco.Physics):
     # --- arena ----------------------------------------------------------------------------------------------
     def object_positions(self) -> dict[str, np.ndarray]:
         """Return each object's centre in world coordinates (m), by label."""
-        idx = self._indices()
-        return {label: self._raw.mocap_pos[mid].copy() for label, mid in zip(OBJECT_LABELS, idx["mocap"])}
+        return {label: self._raw.mocap_pos[mid].copy() for label, mid in zip(OBJECT_LABELS, self._idx.mocap)}
 
     def set_object_position(self, label: str, xy: tuple[float, float]) -> None:
         """Move object ``label`` (a kinematic prop, not the robot) to floor position ``xy``."""
-        idx = self._indices()
-        mid = idx["mocap"][OBJECT_LABELS.index(label)]
+        mid = self._idx.mocap[OBJECT_LABELS.index(label)]
         half_height = _object_half_height(self, label)
         self._raw.mocap_pos[mid] = (xy[0], xy[1], half_height)
 
     def target_label(self) -> str:
         """Return the label of the current target object."""
-        return OBJECT_LABELS[int(self.data.userdata[0])]
+        return OBJECT_LABELS[int(self._raw.userdata[0])]
 
     def set_target(self, label: str) -> None:
         """Make ``label`` the target object (stored in the simulation state)."""
         if label not in OBJECT_LABELS:
             raise ValueError(f"target must be one of {OBJECT_LABELS}, got {label!r}")
-        self.data.userdata[0] = OBJECT_LABELS.index(label)
+        self._raw.userdata[0] = OBJECT_LABELS.index(label)
 
     def target_position(self) -> np.ndarray:
         """Return the target object's centre in world coordinates (m)."""
-        return self._raw.mocap_pos[self._indices()["mocap"][int(self.data.userdata[0])]].copy()
+        return self._raw.mocap_pos[self._idx.mocap[int(self._raw.userdata[0])]].copy()
 
     def distance_to_target(self) -> float:
         """Return the floor distance from the torso's projection to the target's centre (m)."""
-        delta = self.target_position()[:2] - self._raw.xpos[self._indices()["torso"], :2]
-        return math.hypot(delta[0], delta[1])
-
-
-def _sensor_slice(model, name: str) -> slice:
-    sid = model.name2id(name, "sensor")
-    adr = int(model.sensor_adr[sid])
-    return slice(adr, adr + int(model.sensor_dim[sid]))
+        data = self._raw
+        target, torso = data.mocap_pos[self._idx.mocap[int(data.userdata[0])]], data.xpos[self._idx.torso]
+        return math.hypot(target[0] - torso[0], target[1] - torso[1])
 
 
 def _object_half_height(physics: Physics, label: str) -> float:
@@ -488,7 +531,7 @@ class WalkToObject(base.Task):
         """Return 1 within ``TARGET_REACHED_M`` of the target, decaying with distance, times an upright term."""
         # rewards.tolerance(d, bounds=(0, 0.5), margin=3, sigmoid="linear"), written out: it runs every tick.
         near = max(0.0, 1.0 - max(0.0, physics.distance_to_target() - TARGET_REACHED_M) / 3.0)
-        upright = (1.0 + physics.data.xmat[physics._indices()["torso"], 8]) / 2.0  # torso z axis . world z
+        upright = (1.0 + physics.torso_upright()) / 2.0  # torso z axis . world z
         return float(near * upright)
 
     def get_termination(self, physics: Physics):

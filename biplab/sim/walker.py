@@ -56,6 +56,7 @@ class Walker:
         self.search = False  # with no goal: turn in place (looking for one) instead of standing
         self.steps_taken = 0
         self.plan: gait.StepPlan | None = None
+        self._jacobians = config.controllers.needs_jacobians  # plans leave out what no controller on reads
 
     # --- lifecycle ------------------------------------------------------------------------------------------
     def reset(self, physics) -> None:
@@ -70,7 +71,7 @@ class Walker:
         self._length = 0.0  # length of the last walking step
         self._closed = True  # feet side by side (no closing step owed)
         n = max(1, int(round(self.config.settle_s / self.dt)))
-        stand = self.pg.plan(self._feet(physics), [], self._com, stand_ticks=n)
+        stand = self.pg.plan(self._feet(physics), [], self._com, stand_ticks=n, jacobians=self._jacobians)
         start = physics.joint_angle_array()
         blend = gait.smooth(np.arange(1, n + 1) / n)[:, None]
         settle = dataclasses.replace(stand, joints_deg=start + (stand.joints_deg - start) * blend)
@@ -109,14 +110,14 @@ class Walker:
         feet = self._feet(physics)
         steps, closing = self._horizon(feet, physics)
         if steps:
-            plan = self.pg.plan(feet, steps, self._com, lean0=physics.torso_pitch_roll()[1])
+            plan = self.pg.plan(feet, steps, self._com, lean0=physics.torso_pitch_roll()[1], jacobians=self._jacobians)
             self._closed = closing
             self._length = 0.0 if closing else _step_length(feet, steps[0])
             self._swing = gait.other_leg(self._swing)
             self.steps_taken += 1
         else:
             plan = self.pg.plan(feet, [], self._com, stand_ticks=max(1, int(round(self.config.stand_s / self.dt))),
-                                lean0=physics.torso_pitch_roll()[1])
+                                lean0=physics.torso_pitch_roll()[1], jacobians=self._jacobians)
             self._length = 0.0
         self._start(plan)
 
