@@ -172,6 +172,12 @@ class Physics(mujoco.Physics):
         self._raw = data.ptr  # the raw mujoco.MjData: per-tick accessors skip dm_control's attribute wrappers
         self._raw_model = data.model.ptr
         self._idx = ModelIndices.of(self._raw_model)
+        # Views of the fixed-size arrays the accessors read (the data's buffer never moves; the contact arrays,
+        # which live in its arena and change length, are read afresh each time).
+        raw = self._raw
+        self._qpos, self._qvel, self._sensordata, self._userdata = raw.qpos, raw.qvel, raw.sensordata, raw.userdata
+        self._xpos, self._xquat, self._xmat, self._mocap_pos = raw.xpos, raw.xquat, raw.xmat, raw.mocap_pos
+        self._subtree_com, self._subtree_linvel = raw.subtree_com, raw.subtree_linvel
         self._forces_at = None  # the instant (time, qpos) the contact forces were last solved for
         self._scratch = None  # a data copy the contact forces are solved in
 
@@ -187,7 +193,7 @@ class Physics(mujoco.Physics):
 
     def joint_angle_array(self) -> np.ndarray:
         """Return the joint angles in degrees (paper convention, ``joint_names()`` order)."""
-        return np.degrees(self._raw.qpos[self._idx.qpos])
+        return np.degrees(self._qpos[self._idx.qpos])
 
     def joint_angles(self) -> dict[str, float]:
         """Return the joint angles in degrees by joint name (paper convention)."""
@@ -195,7 +201,7 @@ class Physics(mujoco.Physics):
 
     def joint_velocity_array(self) -> np.ndarray:
         """Return the joint velocities in deg/s."""
-        return np.degrees(self._raw.qvel[self._idx.qvel])
+        return np.degrees(self._qvel[self._idx.qvel])
 
     def hip_offset(self) -> float:
         """Return the lateral distance of each hip joint from the torso's mid-plane (m), from the model."""
@@ -204,28 +210,28 @@ class Physics(mujoco.Physics):
     # --- torso ----------------------------------------------------------------------------------------------
     def torso_position(self) -> np.ndarray:
         """Return the torso frame origin (the hip line's midpoint) in world coordinates (m)."""
-        return self._raw.xpos[self._idx.torso].copy()
+        return self._xpos[self._idx.torso].copy()
 
     def torso_quaternion(self) -> np.ndarray:
         """Return the torso orientation as a unit quaternion (w, x, y, z)."""
-        return self._raw.xquat[self._idx.torso].copy()
+        return self._xquat[self._idx.torso].copy()
 
     def torso_rotation(self) -> np.ndarray:
         """Return the torso rotation matrix (3, 3), columns the torso axes in world coordinates."""
-        return self._raw.xmat[self._idx.torso].reshape(3, 3).copy()
+        return self._xmat[self._idx.torso].reshape(3, 3).copy()
 
     def torso_upright(self) -> float:
         """Return the world z component of the torso's z axis: 1 upright, 0 lying."""
-        return float(self._raw.xmat[self._idx.torso, 8])
+        return float(self._xmat[self._idx.torso, 8])
 
     def torso_yaw(self) -> float:
         """Return the heading of the torso's x axis in the floor plane (rad)."""
-        xm = self._raw.xmat[self._idx.torso]
+        xm = self._xmat[self._idx.torso]
         return math.atan2(xm[3], xm[0])
 
     def torso_pitch_roll(self) -> tuple[float, float]:
         """Return the torso's forward pitch and its lateral tilt toward its left (rad), heading removed."""
-        xm = self._raw.xmat[self._idx.torso]
+        xm = self._xmat[self._idx.torso]
         yaw = math.atan2(xm[3], xm[0])
         c, s = math.cos(yaw), math.sin(yaw)
         up_fwd = xm[2] * c + xm[5] * s  # torso z axis along the heading
@@ -234,29 +240,29 @@ class Physics(mujoco.Physics):
 
     def torso_height(self) -> float:
         """Return the height of the torso origin (hip line) above the floor (m)."""
-        return float(self._raw.xpos[self._idx.torso, 2])
+        return float(self._xpos[self._idx.torso, 2])
 
     def gyro(self) -> np.ndarray:
         """Return the torso IMU's angular velocity in its own frame (rad/s)."""
-        return self._raw.sensordata[self._idx.gyro].copy()
+        return self._sensordata[self._idx.gyro].copy()
 
     def accelerometer(self) -> np.ndarray:
         """Return the torso IMU's specific force in its own frame (m/s^2)."""
-        return self._raw.sensordata[self._idx.accel].copy()
+        return self._sensordata[self._idx.accel].copy()
 
     def foot_touch(self) -> np.ndarray:
         """Return the eight sole load-cell readings (N): left then right, toe_out, toe_in, heel_out, heel_in."""
-        return self._raw.sensordata[self._idx.touch].copy()
+        return self._sensordata[self._idx.touch].copy()
 
     # --- whole body -----------------------------------------------------------------------------------------
     def center_of_mass(self) -> np.ndarray:
         """Return the robot's centre of mass (m)."""
-        return self._raw.subtree_com[self._idx.torso].copy()
+        return self._subtree_com[self._idx.torso].copy()
 
     def center_of_mass_velocity(self) -> np.ndarray:
         """Return the robot's centre-of-mass velocity (m/s), from the free joint's linear momentum."""
         mj.mj_subtreeVel(self._raw_model, self._raw)  # fills subtree_linvel; cheap, and needs no sensor
-        return self._raw.subtree_linvel[self._idx.torso].copy()
+        return self._subtree_linvel[self._idx.torso].copy()
 
     # --- contacts -------------------------------------------------------------------------------------------
     def _contact_data(self):
@@ -326,8 +332,8 @@ class Physics(mujoco.Physics):
         """Return each foot's ankle position (m) and yaw (rad)."""
         out = {}
         for leg, b in zip(body.LEGS, self._idx.foot_body):
-            xm = self._raw.xmat[b]
-            out[leg] = (self._raw.xpos[b].copy(), math.atan2(xm[3], xm[0]))
+            xm = self._xmat[b]
+            out[leg] = (self._xpos[b].copy(), math.atan2(xm[3], xm[0]))
         return out
 
     def non_foot_floor_contact(self) -> bool:
@@ -364,32 +370,32 @@ class Physics(mujoco.Physics):
     # --- arena ----------------------------------------------------------------------------------------------
     def object_positions(self) -> dict[str, np.ndarray]:
         """Return each object's centre in world coordinates (m), by label."""
-        return {label: self._raw.mocap_pos[mid].copy() for label, mid in zip(OBJECT_LABELS, self._idx.mocap)}
+        return {label: self._mocap_pos[mid].copy() for label, mid in zip(OBJECT_LABELS, self._idx.mocap)}
 
     def set_object_position(self, label: str, xy: tuple[float, float]) -> None:
         """Move object ``label`` (a kinematic prop, not the robot) to floor position ``xy``."""
         mid = self._idx.mocap[OBJECT_LABELS.index(label)]
         half_height = _object_half_height(self, label)
-        self._raw.mocap_pos[mid] = (xy[0], xy[1], half_height)
+        self._mocap_pos[mid] = (xy[0], xy[1], half_height)
 
     def target_label(self) -> str:
         """Return the label of the current target object."""
-        return OBJECT_LABELS[int(self._raw.userdata[0])]
+        return OBJECT_LABELS[int(self._userdata[0])]
 
     def set_target(self, label: str) -> None:
         """Make ``label`` the target object (stored in the simulation state)."""
         if label not in OBJECT_LABELS:
             raise ValueError(f"target must be one of {OBJECT_LABELS}, got {label!r}")
-        self._raw.userdata[0] = OBJECT_LABELS.index(label)
+        self._userdata[0] = OBJECT_LABELS.index(label)
 
     def target_position(self) -> np.ndarray:
         """Return the target object's centre in world coordinates (m)."""
-        return self._raw.mocap_pos[self._idx.mocap[int(self._raw.userdata[0])]].copy()
+        return self._mocap_pos[self._idx.mocap[int(self._userdata[0])]].copy()
 
     def distance_to_target(self) -> float:
         """Return the floor distance from the torso's projection to the target's centre (m)."""
-        data = self._raw
-        target, torso = data.mocap_pos[self._idx.mocap[int(data.userdata[0])]], data.xpos[self._idx.torso]
+        target = self._mocap_pos[self._idx.mocap[int(self._userdata[0])]]
+        torso = self._xpos[self._idx.torso]
         return math.hypot(target[0] - torso[0], target[1] - torso[1])
 
 
