@@ -34,6 +34,7 @@ OBJECT_LABELS = ("red_cube", "red_ball", "blue_cube", "green_cylinder")
 FOOT_GEOMS = ("left_foot", "right_foot")
 
 SUITE = containers.TaggedTasks()
+_RK4 = int(mj.mjtIntegrator.mjINT_RK4)  # as an int: comparing with the enum costs a microsecond a step
 
 
 def build_spec(variant: str = "10dof", design: body.Design | None = None) -> mj.MjSpec:
@@ -178,6 +179,32 @@ class Physics(mujoco.Physics):
         self._qpos, self._qvel, self._sensordata, self._userdata = raw.qpos, raw.qvel, raw.sensordata, raw.userdata
         self._xpos, self._xquat, self._xmat, self._mocap_pos = raw.xpos, raw.xquat, raw.xmat, raw.mocap_pos
         self._subtree_com, self._subtree_linvel = raw.subtree_com, raw.subtree_linvel
+        self._warning_counts = raw.warning.number  # a view: MuJoCo counts each warning here
+        self._options = self._raw_model.opt  # a view of the model's options (read live: they may be changed)
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` physics steps with the MuJoCo calls of dm_control's ``Physics.step``.
+
+        With ``legacy_step`` (dm_control's default) and a non-RK4 integrator that is mj_step2, mj_step(nstep - 1),
+        mj_step1, which keeps the position and velocity stages of the new state up to date. Its check for new MuJoCo
+        warnings runs inline instead of through a context manager on every step; a new warning is handed to
+        dm_control's own ``check_invalid_state``, so it raises ``PhysicsError`` (or logs inside
+        ``suppress_physics_errors``) with dm_control's message. Any other setting is left to dm_control.
+        """
+        if not self.legacy_step or self._options.integrator == _RK4:
+            super().step(nstep)
+            return
+        model, data, counts = self._raw_model, self._raw, self._warning_counts
+        before = counts.tolist()
+        mj.mj_step2(model, data)
+        if nstep > 1:
+            mj.mj_step(model, data, nstep - 1)
+        mj.mj_step1(model, data)
+        if counts.tolist() != before:  # counts only grow within a step
+            after = counts.copy()
+            counts[:] = before
+            with self.check_invalid_state():  # sees the same new warnings and reports them as dm_control does
+                counts[:] = after
         self._forces_at = None  # the instant (time, qpos) the contact forces were last solved for
         self._scratch = None  # a data copy the contact forces are solved in
 
