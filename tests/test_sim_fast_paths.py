@@ -101,6 +101,10 @@ def test_step_is_dm_controls_step():
     d.qvel[0] = np.nan
     with p.suppress_physics_errors():
         p.step(2)  # logged, not raised, as with dm_control's step
+    mujoco.mj_copyData(d, m, start)
+    scratch = p._contact_data()  # the contact forces are solved in one scratch copy, kept across steps
+    p.step(10)
+    assert p._contact_data() is scratch
 
 
 def test_a_plan_without_jacobians_is_the_same_plan():

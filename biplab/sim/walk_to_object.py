@@ -181,6 +181,8 @@ class Physics(mujoco.Physics):
         self._subtree_com, self._subtree_linvel = raw.subtree_com, raw.subtree_linvel
         self._warning_counts = raw.warning.number  # a view: MuJoCo counts each warning here
         self._options = self._raw_model.opt  # a view of the model's options (read live: they may be changed)
+        self._forces_at = None  # the instant (time, qpos) the contact forces were last solved for
+        self._scratch = None  # a data copy the contact forces are solved in
 
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` physics steps with the MuJoCo calls of dm_control's ``Physics.step``.
@@ -205,8 +207,6 @@ class Physics(mujoco.Physics):
             counts[:] = before
             with self.check_invalid_state():  # sees the same new warnings and reports them as dm_control does
                 counts[:] = after
-        self._forces_at = None  # the instant (time, qpos) the contact forces were last solved for
-        self._scratch = None  # a data copy the contact forces are solved in
 
     @property
     def indices(self) -> ModelIndices:
