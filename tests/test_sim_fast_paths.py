@@ -10,7 +10,7 @@ from dm_control.mujoco import engine
 from dm_control.rl import control
 
 import biplab.sim as sim
-from biplab.sim import body, controllers, gait, kinematics, walk_to_object, walker as walker_mod
+from biplab.sim import body, controllers, gait, kinematics, walk_to_object, walker as walker_mod, zmp
 
 
 def _walking(variant, ticks=60, seed=3):
@@ -134,3 +134,19 @@ def test_rotations_are_the_right_handed_axis_rotations():
     np.testing.assert_array_equal(kinematics.rot_x(a)[2], [[1, 0, 0], [0, c, -s], [0, s, c]])
     assert kinematics.rot_z(a).shape == (3, 3, 3) and kinematics.rot_z(np.float64(0.2)).shape == (3, 3)
     np.testing.assert_array_equal(kinematics.rot_y(a)[0], np.eye(3))
+
+
+def test_signed_margin_on_floats_is_the_array_computation():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    assert zmp.signed_margin([0.5, 0.25], square) == 0.25  # nearest edge y = 0
+    assert zmp.signed_margin([2.0, 0.5], square) == -1.0
+    assert zmp.signed_margin([0.5, 0.5], square[:2]) == -0.5  # a segment has no inside
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        hull = zmp.convex_hull(rng.normal(scale=0.1, size=(rng.integers(2, 9), 2)))
+        if len(hull) < 2:
+            continue
+        p = rng.normal(scale=0.1, size=2)
+        assert zmp.signed_margin(p, hull) == zmp._signed_margin_arrays(p, hull)
+    with np.errstate(invalid="ignore"):
+        assert math.isnan(zmp.signed_margin([math.nan, 0.0], square))  # NaN in, NaN out, as on arrays

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 GRAVITY = 9.81  # m/s^2
@@ -66,6 +68,29 @@ def signed_margin(point: np.ndarray, hull: np.ndarray) -> float:
         return float("-inf")
     if len(hull) == 1:
         return -float(np.linalg.norm(p - hull[0]))
+    p0, p1 = float(p[0]), float(p[1])
+    vertices = hull.tolist()
+    if not all(math.isfinite(v) for v in (p0, p1, *(c for xy in vertices for c in xy))):
+        return _signed_margin_arrays(p, hull)
+    # The same arithmetic as ``_signed_margin_arrays``, operation for operation (IEEE doubles round the same in
+    # Python as in numpy's ufuncs, sqrt included), on plain floats: a hull has a handful of vertices and this runs
+    # every control tick, where numpy's per-call overhead would dominate.
+    distance, inside = math.inf, True
+    for (ax, ay), (bx, by) in zip(vertices, vertices[1:] + vertices[:1]):
+        ex, ey = bx - ax, by - ay
+        rx, ry = p0 - ax, p1 - ay
+        length = math.sqrt(ex * ex + ey * ey)
+        if length == 0:
+            length = 1e-12
+        t = min(max((rx * ex + ry * ey) / (length * length), 0.0), 1.0)
+        gx, gy = p0 - (ax + ex * t), p1 - (ay + ey * t)
+        distance = min(distance, math.sqrt(gx * gx + gy * gy))
+        inside = inside and ex * ry - ey * rx >= 0  # counter-clockwise hull: inside when left of every edge
+    return distance if len(vertices) >= 3 and inside else -distance
+
+
+def _signed_margin_arrays(p: np.ndarray, hull: np.ndarray) -> float:
+    """``signed_margin`` for two or more vertices on arrays (also for non-finite input, whose NaNs it keeps)."""
     edges = np.roll(hull, -1, axis=0) - hull
     rel = p - hull
     lengths = np.linalg.norm(edges, axis=1)
@@ -75,6 +100,5 @@ def signed_margin(point: np.ndarray, hull: np.ndarray) -> float:
     distance = float(np.min(np.linalg.norm(p - nearest, axis=1)))
     if len(hull) < 3:
         return -distance
-    # Counter-clockwise hull: inside when left of every edge.
     cross = edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]
     return distance if np.all(cross >= 0) else -distance
