@@ -122,7 +122,9 @@ def test_a_plan_without_jacobians_is_the_same_plan():
         with pytest.raises(ValueError, match="jacobians=True"):
             ctl.start(lean)
         ctl.start(full)
-    assert walker_mod.Walker(walker_mod.WalkerConfig(), 0.01, "12dof")._jacobians is False
+    w = walker_mod.Walker(walker_mod.WalkerConfig(), 0.01, "12dof")  # the default controllers read none
+    w.reset(physics)
+    assert w.plan.jac_forward is None
 
 
 def test_rotations_are_the_right_handed_axis_rotations():

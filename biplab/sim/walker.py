@@ -56,7 +56,6 @@ class Walker:
         self.search = False  # with no goal: turn in place (looking for one) instead of standing
         self.steps_taken = 0
         self.plan: gait.StepPlan | None = None
-        self._jacobians = config.controllers.needs_jacobians  # plans leave out what no controller on reads
 
     # --- lifecycle ------------------------------------------------------------------------------------------
     def reset(self, physics) -> None:
@@ -76,6 +75,10 @@ class Walker:
         blend = gait.smooth(np.arange(1, n + 1) / n)[:, None]
         settle = dataclasses.replace(stand, joints_deg=start + (stand.joints_deg - start) * blend)
         self._start(settle)
+
+    @property
+    def _jacobians(self) -> bool:
+        return self.config.controllers.needs_jacobians  # plans leave out what no controller on reads
 
     def _start(self, plan: gait.StepPlan) -> None:
         self.plan = plan
