@@ -24,6 +24,8 @@ DEFAULT_WIDTH, DEFAULT_HEIGHT = 320, 240
 class VisionGoal:
     """Callable ``(physics, walker) -> goal xy or None`` for ``biplab.sim.walk.run``."""
 
+    CHECKPOINT_SKIP = ("last_image", "last_camera")  # the latest frame: only recorders look at it
+
     def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  memory: int = 3, give_up_s: float = 3.0) -> None:
         if not rate_hz > 0:
@@ -40,12 +42,6 @@ class VisionGoal:
         self.last_frame: list = []  # every Detection of the latest frame (all labels)
         self.last_image = None  # the latest frame (H, W, 3 uint8) and its camera model, for recorders
         self.last_camera = None
-
-    def __getstate__(self) -> dict:
-        """Pickled state (a session checkpoint) without the latest frame, which only recorders look at."""
-        state = dict(self.__dict__)
-        state["last_image"] = state["last_camera"] = None
-        return state
 
     def reset(self) -> None:
         """Forget the target's position (it has been moved)."""

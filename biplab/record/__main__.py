@@ -136,6 +136,10 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"--resume: run {run_id!r} is complete; there is nothing to resume")
             config = ExperimentConfig.from_mapping(json.loads(row["config"]))
             resume = db.checkpoints(run_id)
+            from biplab.experiment import checkpoint
+
+            for n, saved in resume.items():  # data only: a tampered one is refused before anything runs
+                checkpoint.check(saved.state, n)
             rrd = row["rrd_path"]
         else:
             stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")

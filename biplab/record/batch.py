@@ -83,7 +83,11 @@ class Checkpoint:
     @classmethod
     def from_row(cls, n_strides, phase, stride, next_step, state) -> "Checkpoint":
         """A checkpoint from a checkpoints row (the state decompressed)."""
-        return cls(int(n_strides), str(phase), int(stride), int(next_step), zlib.decompress(bytes(state)))
+        try:
+            state = zlib.decompress(bytes(state))
+        except zlib.error as exc:
+            raise ValueError(f"the checkpoint of session {n_strides} is not a biplab checkpoint ({exc})") from None
+        return cls(int(n_strides), str(phase), int(stride), int(next_step), state)
 
 
 @dataclasses.dataclass(frozen=True)
