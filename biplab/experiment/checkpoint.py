@@ -6,11 +6,11 @@ UTF-8 JSON document. Nothing read back is unpickled, evaluated or imported:
 - ``mjstate``: the MuJoCo state, ``mujoco.mj_getState(..., mjSTATE_INTEGRATION)`` (positions, velocities, actuator
   and warm-start state, controls, mocap poses of the arena objects, user data such as the target's index, time);
   restoring sets it with ``mj_setState`` and recomputes the derived quantities with ``mj_forward``.
-- ``state.json``: the task's random state (``RandomState.get_state(legacy=False)``) and the session's own state
-  (``SESSION_STATE``) as a tree of numbers, strings, lists and tagged nodes: ``{"array": k}`` for the archive's
+- ``state.json``: the session's state (``SESSION_STATE``) as a tree of numbers, strings, lists and tagged nodes: ``{"array": k}`` for the archive's
   array ``a<k>``, a numpy scalar, a generator's ``bit_generator.state`` (a JSON-able dict), a
   ``state_dict()`` (the agents' Q and lookup tables, counters and generators: ``rl.JointAgent.state_dict``), and
-  the fields of the walker's, the vision goal's and the target watcher's objects.
+  the task's ``state_dict()`` (its random state and the approach's counters) and the fields of the walker's and
+  the vision goal's objects.
 
 What a checkpoint can change is data, never behaviour: an object's fields are written into the object of the same
 class that the freshly built session already has at that place (built from the same config, index and seed); a
@@ -39,7 +39,7 @@ import numpy as np
 
 FORMAT = 1
 # The session attributes a checkpoint holds.
-SESSION_STATE = ("walker", "agents", "goal_fn", "watcher", "step", "falls", "done", "iterations", "wall",
+SESSION_STATE = ("walker", "agents", "goal_fn", "task", "step", "falls", "done", "iterations", "wall",
                  "_carried", "_prev_vel", "_frames_seen")
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 MAX_BYTES = 1 << 30  # a checkpoint's archive may unpack to at most this much
@@ -53,12 +53,11 @@ def save(session) -> bytes:
     """The session's state after its last stride as ``.npz`` bytes (the sink stores them compressed)."""
     physics = session.physics
     encoder = _Encoder(keep={id(session.env), id(physics), id(session.sink)})
-    tree = {k: encoder.encode(getattr(session, k)) for k in SESSION_STATE}
+    tree = {k: encoder.encode(getattr(session, k)) for k in SESSION_STATE}  # the task: its state_dict()
     size = mujoco.mj_stateSize(physics.model.ptr, STATE_SPEC)
     mjstate = np.empty(size)
     mujoco.mj_getState(physics.model.ptr, physics.data.ptr, mjstate, STATE_SPEC)
-    doc = {"format": FORMAT, "session": tree,
-           "task_random": encoder.encode(session.env.task.random.get_state(legacy=False))}
+    doc = {"format": FORMAT, "session": tree}
     text = json.dumps(doc, separators=(",", ":")).encode()
     buf = io.BytesIO()
     np.savez(buf, mjstate=mjstate, state_json=np.frombuffer(text, dtype=np.uint8),
@@ -83,12 +82,11 @@ def read(state: bytes) -> tuple[dict, np.ndarray, dict[str, np.ndarray]]:
             if a.dtype.kind not in _SCALAR_KINDS:
                 raise ValueError(f"array {name} has dtype {a.dtype}")
         missing = [k for k in SESSION_STATE if k not in doc.get("session", {})]
-        if missing or "task_random" not in doc:
-            raise ValueError(f"no {', '.join(missing or ['task_random'])}")
+        if missing:
+            raise ValueError(f"no {', '.join(missing)}")
         dry = _Decoder(files, dry=True)  # every tag, class and array is checked
         for key in SESSION_STATE:
             dry.decode(doc["session"][key], _MISSING)
-        dry.decode(doc["task_random"], _MISSING)
     except ValueError:
         raise
     except Exception as exc:  # not a zip, no such member, bad JSON, an object array, ...
@@ -114,8 +112,6 @@ def restore(session, state: bytes) -> None:
             raise ValueError(f"MuJoCo state of shape {mjstate.shape}, this model has {size} values")
         decoder = _Decoder(arrays)
         values = {k: decoder.decode(doc["session"][k], getattr(session, k)) for k in SESSION_STATE}
-        random_state = decoder.decode(doc["task_random"], _MISSING)
-        session.env.task.random.set_state(random_state)
     except ValueError as exc:
         raise ValueError(f"the checkpoint of session {session.n_strides} does not fit this biplab ({exc})") \
             from None

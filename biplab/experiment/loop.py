@@ -36,7 +36,6 @@ from biplab.experiment.vision_goal import VisionGoal
 from biplab.record import Checkpoint, EpisodeBatch, RunInfo
 from biplab.rl import JointAgent
 from biplab.sim import body, load, walker as walker_mod, zmp
-from biplab.sim.walk import REACH_M, TargetWatcher
 
 PHASES = ("learn", "execute")
 # Session i (0-based, in config.strides order) numbers its control ticks from i * STEP_BLOCK, so that every
@@ -81,7 +80,7 @@ class Session:
             self.agents[(leg, joint)] = JointAgent(config.agent_config(leg, joint, self.dt),
                                                    np.random.default_rng(ss), name=f"{leg}_{joint}")
         self.goal_fn = VisionGoal(rate_hz=config.vision_rate_hz) if config.vision else None
-        self.watcher = TargetWatcher(self.env, on_move=getattr(self.goal_fn, "reset", None))
+        self.task = self.env.task  # it judges the stops in front of the target and moves it on
         self.step = index * STEP_BLOCK  # the next control tick's number (steps.step)
         self.stride_base = 2 * sum(config.strides[:index])  # strides of the sessions before, for the stride timeline
         self.tracing = bool(getattr(sink, "wants_trace", False))
@@ -165,6 +164,8 @@ class Session:
                 d = self.agents[(ep.leg, joint)].act(float(angles[ep.index]) - ep.goal)
                 decisions[joint] = d
                 ref[ep.index] = angles[ep.index] + d.increment_deg
+            self.task.report_standing(walker.standing)
+            moves = len(self.task.stop_distances)
             ts = self.env.step(ref)
             step_no = self.step
             self.step += 1
@@ -207,12 +208,13 @@ class Session:
                 self._prev_vel = physics.center_of_mass_velocity()
                 plan, open_eps, schedule = walker.plan, {}, {}
                 continue
-            moved = len(self.watcher.stop_distances)
-            self.watcher.update(walker)
-            if rec is not None and len(self.watcher.stop_distances) > moved:
-                dist = self.watcher.stop_distances[-1]
-                rec.event(step_no, physics.data.time, f"stopped {dist:.2f} m from the target "
-                          f"({'reached' if dist <= REACH_M else 'not reached'}); the target moved")
+            if len(self.task.stop_distances) > moves:  # the task moved the target on
+                if self.goal_fn is not None:
+                    self.goal_fn.reset()
+                if rec is not None:
+                    dist = self.task.stop_distances[-1]
+                    rec.event(step_no, physics.data.time, f"stopped {dist:.2f} m from the target "
+                              f"({'reached' if dist <= self.task.REACH_M else 'not reached'}); the target moved")
         gait = self._gait_row(phase, stride, inside / max(ticks, 1), fell_in_stride)
         for row in episodes_rows:
             self.iterations[phase].setdefault(row["joint"], []).append(row["iterations"])
@@ -286,7 +288,7 @@ class Session:
         pos = p.torso_position()
         return dict(phase=phase, n_strides=self.n_strides, stride=stride, torso_x=float(pos[0]),
                     torso_y=float(pos[1]), torso_yaw_deg=math.degrees(p.torso_yaw()),
-                    distance_to_target=p.distance_to_target(), objects_reached=self.watcher.reached,
+                    distance_to_target=p.distance_to_target(), objects_reached=self.task.reached,
                     zmp_inside_ratio=zmp_ratio, fell=fell)
 
     def _write(self, phase, stride, episodes_rows, q_rows, det_rows, gait, rec) -> None:
@@ -339,7 +341,7 @@ class Session:
             rows.append(dict(n_strides=n, joint=joint, learn_first=float(np.mean(learn[:10])) if learn else math.nan,
                              learn_last=float(np.mean(learn[-10:])) if learn else math.nan,
                              execute_median=float(np.median(execute)) if execute else math.nan,
-                             falls=self.falls, objects_reached=self.watcher.reached,
+                             falls=self.falls, objects_reached=self.task.reached,
                              learn_wall_per_stride_s=self.wall["learn"] / n,
                              execute_wall_per_stride_s=self.wall["execute"] / n))
         return rows

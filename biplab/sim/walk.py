@@ -1,7 +1,8 @@
 """Scripted walk (no learning) toward the target object: ``python -m biplab.sim.walk --strides N --seed S``.
 
-Each time the robot has stopped in front of the target, the target moves to a new random place 2-4 m away within
-+-45 deg of the robot's heading and the walk goes on (the paper's dynamic environment). With ``--json`` the
+Each time the robot has stopped in front of the target, the task moves the target to a new random place 2-4 m away
+within +-45 deg of the robot's heading and the walk goes on (the paper's dynamic environment; the rule is
+``walk_to_object.WalkToObject``'s). With ``--json`` the
 command prints one JSON object of the measurements; otherwise a short table.
 """
 
@@ -16,9 +17,7 @@ import numpy as np
 
 import biplab.sim as sim
 from biplab import cli
-from biplab.sim import controllers, walk_to_object, walker as walker_mod, zmp
-
-REACH_M = walk_to_object.TARGET_REACHED_M
+from biplab.sim import controllers, walker as walker_mod, zmp
 
 
 class RawStepRate:
@@ -56,38 +55,6 @@ class RawStepRate:
         return self.steps / self.seconds if self.seconds else float("nan")
 
 
-class TargetWatcher:
-    """Decides when the robot has stopped in front of the target, and then moves the target on.
-
-    "Stopped in front" means the walker has stood for ``settle_s`` within ``REACH_M + 0.3`` m of the target's
-    centre; the stop counts as reaching the target when within ``REACH_M``. The target then moves 2-4 m away
-    within +-45 deg of the robot's heading (the paper's dynamic environment), and ``on_move`` runs (a goal
-    estimator forgets the old position there).
-    """
-
-    def __init__(self, env, on_move=None, settle_s: float = 0.5) -> None:
-        self.env, self.on_move, self.settle_s = env, on_move, settle_s
-        self.dt = env.control_timestep()
-        self.stop_distances: list[float] = []
-        self.reached = 0
-        self._standing_ticks = 0
-
-    def update(self, walker) -> None:
-        """Call once per control tick, after ``env.step``."""
-        physics = self.env.physics
-        self._standing_ticks = self._standing_ticks + 1 if walker.standing else 0
-        if self._standing_ticks * self.dt < self.settle_s:
-            return
-        dist = physics.distance_to_target()
-        if dist <= REACH_M + 0.3:
-            self.stop_distances.append(dist)
-            self.reached += dist <= REACH_M
-            self.env.task.move_target(physics, physics.torso_yaw(), tuple(physics.torso_position()[:2]))
-            if self.on_move is not None:
-                self.on_move()
-            self._standing_ticks = 0
-
-
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
         max_sim_s: float | None = None, variant: str = walker_mod.DEFAULT_VARIANT, design=None) -> dict:
     """Walk ``strides`` strides toward the (moving) target and return the measurements.
@@ -108,7 +75,7 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     goal_fn = goal_fn or (lambda p, w: p.object_positions()[p.target_label()][:2])
     max_sim_s = max_sim_s or strides * 2 * config.gait.step_period_s * 4 + 20.0
 
-    watcher = TargetWatcher(env, on_move=getattr(goal_fn, "reset", None))
+    task = env.task  # it judges the stops in front of the target and moves it on
     falls = touches = ticks = inside = 0
     pitch_sum = roll_sum = walked = 0.0
     prev_xy = physics.torso_position()[:2]
@@ -122,7 +89,10 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     while walker.steps_taken < 2 * strides and physics.data.time < max_sim_s:
         walker.goal = goal_fn(physics, walker)
         t_tick = time.perf_counter()
-        ts = env.step(walker(physics))
+        ref = walker(physics)
+        task.report_standing(walker.standing)
+        moves = len(task.stop_distances)
+        ts = env.step(ref)
         loop_s += time.perf_counter() - t_tick
         physics_steps += n_sub
         ticks += 1
@@ -153,15 +123,16 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
                 goal_fn.reset()  # the arena was laid anew: a goal estimator must look again
             prev_xy, prev_vel = physics.torso_position()[:2], physics.center_of_mass_velocity()
             continue
-        watcher.update(walker)
+        if len(task.stop_distances) > moves and hasattr(goal_fn, "reset"):
+            goal_fn.reset()  # the target moved: a goal estimator forgets where it was
     wall = time.perf_counter() - t0
     return {
         "variant": variant,
         "controllers": list(config.controllers.enabled()),
         "strides": walker.steps_taken // 2,
         "falls": falls,
-        "targets_reached": watcher.reached,
-        "stop_distance_max_m": max(watcher.stop_distances) if watcher.stop_distances else None,
+        "targets_reached": task.reached,
+        "stop_distance_max_m": max(task.stop_distances) if task.stop_distances else None,
         "target_touches": touches,
         "distance_walked_m": walked,
         "zmp_inside_ratio": inside / max(ticks, 1),

@@ -358,7 +358,24 @@ def _object_half_height(physics: Physics, label: str) -> float:
 
 
 class WalkToObject(base.Task):
-    """Stand in the paper's start pose in an arena of objects and walk to the target object."""
+    """Stand in the paper's start pose in an arena of objects and walk to the target object.
+
+    The task owns the rules of the approach (dm_control style, in ``after_step``): whoever drives the robot says
+    each tick, before ``env.step``, whether it is standing still (``report_standing``; the scripted walker's
+    ``standing``). Standing for ``STOP_SETTLE_S`` within ``REACH_M + STOP_MARGIN_M`` of the target is a stop in
+    front of it: the stop's distance is appended to ``stop_distances``, it counts in ``reached`` when within
+    ``REACH_M``, and the target moves to a new random place ``target_distance_m`` away within
+    ``target_bearing_deg`` of the robot's heading (the paper's dynamic environment). A fall tick never counts.
+    Nobody reporting standing means the target stays where it is.
+
+    The reward is the progress toward the target: the metres the torso came closer to it during the tick (negative
+    when it went away; measured before a move), plus 1 on the tick of a stop that reaches it.
+    """
+
+    REACH_M = TARGET_REACHED_M  # a stop this close (torso floor projection to the object's centre) reaches it
+    STOP_MARGIN_M = 0.3  # a stop up to this much further counts as a stop in front of the target (not reached)
+    STOP_SETTLE_S = 0.5  # standing this long is a stop
+    REACH_BONUS = 1.0  # reward on the tick of a stop that reaches the target
 
     def __init__(self, random=None, variant: str = "10dof", knee_range: str = "table2", target: str | None = None,
                  target_distance_m: tuple[float, float] = (2.0, 4.0), target_bearing_deg: float = 45.0,
@@ -384,6 +401,12 @@ class WalkToObject(base.Task):
         self._randomize_lighting = bool(randomize_lighting)
         lo_hi = np.array([self._ranges[name] for name in self._joints])
         self._lower, self._upper = lo_hi[:, 0], lo_hi[:, 1]
+        self.stop_distances: list[float] = []  # every stop in front of the target, over all episodes (m)
+        self.reached = 0  # stops within REACH_M
+        self._standing = False  # as last reported
+        self._standing_ticks = 0  # control ticks stood in a row (a fall's reset does not restart the count)
+        self._last_distance: float | None = None  # distance to the target before this tick (for the reward)
+        self._tick = {"progress_m": 0.0, "reached": False}  # what after_step found this tick
         super().__init__(random=random)
 
     # --- episode --------------------------------------------------------------------------------------------
@@ -407,6 +430,7 @@ class WalkToObject(base.Task):
         physics.named.data.qpos["root"][2] -= sole - 1e-4
         physics.data.ctrl[:] = np.radians(np.array([start[name] for name in self._joints]))
         self.place_objects(physics, heading=0.0, origin=(0.0, 0.0))
+        self._last_distance = None  # set by base.Task.initialize_episode's call of after_step
         if self._randomize_lighting:
             self._randomise_light(physics)
         super().initialize_episode(physics)
@@ -439,7 +463,8 @@ class WalkToObject(base.Task):
                 put(other, (1.5, 6.0), math.radians(70.0))
 
     def move_target(self, physics: Physics, heading: float, origin: tuple[float, float]) -> None:
-        """Move the target to a new random place ``target_distance_m`` away within the bearing of ``heading``."""
+        """Move the target to a new random place ``target_distance_m`` away within the bearing of ``heading``
+        (``after_step`` does it after a stop in front of the target)."""
         rnd = self.random
         label = physics.target_label()
         others = [p[:2] for name, p in physics.object_positions().items() if name != label]
@@ -468,6 +493,29 @@ class WalkToObject(base.Task):
         ref = np.clip(np.asarray(action, dtype=np.float64), self._lower, self._upper)
         physics.data.ctrl[:] = np.radians(ref)
 
+    def report_standing(self, standing: bool) -> None:
+        """Say, before ``env.step``, whether the robot stands still this tick (the walker's ``standing``)."""
+        self._standing = bool(standing)
+
+    def after_step(self, physics: Physics) -> None:
+        """Judge the tick: progress toward the target, and a stop in front of it (which moves the target on)."""
+        dist = physics.distance_to_target()
+        if self._last_distance is None:  # base.Task.initialize_episode calls it at the reset: no tick yet
+            self._last_distance = dist
+            return
+        self._tick = {"progress_m": self._last_distance - dist, "reached": False}
+        if not physics.fell():
+            self._standing_ticks = self._standing_ticks + 1 if self._standing else 0
+            dt = physics.timestep() * round(CONTROL_TIMESTEP / physics.timestep())
+            if self._standing_ticks * dt >= self.STOP_SETTLE_S and dist <= self.REACH_M + self.STOP_MARGIN_M:
+                self.stop_distances.append(dist)
+                self.reached += dist <= self.REACH_M
+                self._tick["reached"] = dist <= self.REACH_M
+                self.move_target(physics, physics.torso_yaw(), tuple(physics.torso_position()[:2]))
+                self._standing_ticks = 0
+                dist = physics.distance_to_target()
+        self._last_distance = dist
+
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
         """Return proprioception, IMU, sole load cells and the target's position relative to the torso."""
         obs = collections.OrderedDict()
@@ -485,16 +533,30 @@ class WalkToObject(base.Task):
         return obs
 
     def get_reward(self, physics: Physics) -> float:
-        """Return 1 within ``TARGET_REACHED_M`` of the target, decaying with distance, times an upright term."""
-        # rewards.tolerance(d, bounds=(0, 0.5), margin=3, sigmoid="linear"), written out: it runs every tick.
-        near = max(0.0, 1.0 - max(0.0, physics.distance_to_target() - TARGET_REACHED_M) / 3.0)
-        upright = (1.0 + physics.data.xmat[physics._indices()["torso"], 8]) / 2.0  # torso z axis . world z
-        return float(near * upright)
+        """Return the metres come closer to the target this tick, plus ``REACH_BONUS`` on a stop that reaches it."""
+        return float(self._tick["progress_m"] + (self.REACH_BONUS if self._tick["reached"] else 0.0))
 
     def get_termination(self, physics: Physics):
         """End the episode with discount 0 on a fall."""
         return 0.0 if physics.fell() else None
 
+    # --- checkpoints ----------------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """The task's state as data: its random state and the approach's counters."""
+        return {"random": self.random.get_state(legacy=False), "stop_distances": list(self.stop_distances),
+                "reached": self.reached, "standing": self._standing, "standing_ticks": self._standing_ticks,
+                "last_distance": self._last_distance, "tick": dict(self._tick)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore ``state_dict()``; a missing key raises ValueError."""
+        try:
+            self.random.set_state(state["random"])
+            self.stop_distances = [float(d) for d in state["stop_distances"]]
+            self.reached, self._standing = int(state["reached"]), bool(state["standing"])
+            self._standing_ticks, self._last_distance = int(state["standing_ticks"]), state["last_distance"]
+            self._tick = {k: state["tick"][k] for k in ("progress_m", "reached")}
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"task state: {type(exc).__name__}: {exc}") from None
 
 def _lowest_point(physics: Physics, geom: str) -> float:
     """Return the lowest world z of a box geom."""
