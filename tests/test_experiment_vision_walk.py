@@ -57,3 +57,17 @@ def test_a_wrong_goal_estimate_is_given_up_after_standing_in_front_of_it():
         seen.append(goal(p, walker))
     assert all(g is not None for g in seen[:30])  # remembered while standing up to 3 s ...
     assert seen[-1] is None and walker.search  # ... then forgotten: search again
+
+
+def test_the_vision_walk_command_and_the_moved_flag():
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "biplab.experiment.vision_walk", "--strides", "1", "--seed", "2",
+                          "--json"], capture_output=True, text=True, check=True)
+    result = json.loads(out.stdout)
+    assert result["vision_frames"] > 0 and result["strides"] == 1 and "targets_reached" in result
+    moved = subprocess.run([sys.executable, "-m", "biplab.sim.walk", "--vision"], capture_output=True, text=True)
+    assert moved.returncode == 2 and len(moved.stderr.strip().splitlines()) == 1
+    assert "python -m biplab.experiment.vision_walk" in moved.stderr

@@ -97,8 +97,6 @@ def test_detection_validates_fields():
 def test_vision_core_never_imports_the_simulator():
     vision = pathlib.Path(__file__).parents[1] / "biplab" / "vision"
     for path in vision.glob("*.py"):
-        if path.name == "evaluate.py":
-            continue
         for node in ast.walk(ast.parse(path.read_text())):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else [])

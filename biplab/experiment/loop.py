@@ -416,7 +416,7 @@ def run(config: ExperimentConfig, sink, run_id: str, progress=None, *, jobs: int
     if jobs >= 1:
         from biplab.experiment.parallel import run_sessions
 
-        rows = run_sessions(config, sink, run_id, progress, jobs, resume)
+        rows = run_sessions(config, sink, run_id, progress, jobs, resume, run_session)
     else:
         rows = [run_session(config, i, sink, run_id, progress, resume.get(config.strides[i])) for i in indices]
     sink.finish_run(run_id, "complete")

@@ -66,9 +66,11 @@ def _init_worker(queue) -> None:
         os._exit(1)
 
 
-def _session(config_dict: dict, index: int, run_id: str, wants: tuple[bool, bool], checkpoint) -> list[dict]:
+def _session(run_session, config_dict: dict, index: int, run_id: str, wants: tuple[bool, bool],
+             checkpoint) -> list[dict]:
+    """Run one session in this worker (``run_session``: the loop's, passed by the caller, which pickles it by
+    name, so this module never imports the loop that imports it)."""
     from biplab.experiment.config import ExperimentConfig
-    from biplab.experiment.loop import run_session
 
     config = ExperimentConfig.from_mapping(config_dict)
     sink = QueueSink(_QUEUE, *wants)
@@ -82,20 +84,23 @@ def _session(config_dict: dict, index: int, run_id: str, wants: tuple[bool, bool
         _put(("done", index))
 
 
-def run_sessions(config, sink, run_id: str, progress, jobs: int, resume: dict) -> list[list[dict]]:
-    """Run every session of ``config`` in ``jobs`` processes, writing their batches to ``sink`` here."""
+def run_sessions(config, sink, run_id: str, progress, jobs: int, resume: dict, run_session) -> list[list[dict]]:
+    """Run every session of ``config`` in ``jobs`` processes with ``run_session`` (a module-level function, e.g.
+    ``loop.run_session``), writing their batches to ``sink`` here."""
     ctx = multiprocessing.get_context("spawn")  # EGL contexts do not survive fork
     q = ctx.Queue(maxsize=QUEUE_SIZE)
     wants = (bool(getattr(sink, "wants_trace", False)), bool(getattr(sink, "wants_checkpoints", True)))
     n = len(config.strides)
+    others = set(multiprocessing.active_children())  # children that are not this pool's workers
     with cf.ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=ctx, initializer=_init_worker,
                                 initargs=(q,)) as pool:
-        futures = [pool.submit(_session, config.to_dict(), i, run_id, wants, resume.get(config.strides[i]))
+        futures = [pool.submit(_session, run_session, config.to_dict(), i, run_id, wants,
+                               resume.get(config.strides[i]))
                    for i in range(n)]
         try:
             _drain(q, futures, sink, progress)
         except BaseException:
-            for proc in list(getattr(pool, "_processes", {}).values()):  # workers may block on a full queue
+            for proc in set(multiprocessing.active_children()) - others:  # the workers may block on a full queue
                 proc.terminate()
             raise
         return [f.result() for f in futures]

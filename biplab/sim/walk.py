@@ -144,38 +144,41 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     }
 
 
+def parser(prog: str = "python -m biplab.sim.walk", description: str = __doc__.splitlines()[0]):
+    """The walk's command-line options (``biplab.experiment.vision_walk`` takes the same)."""
+    p = cli.ArgumentParser(prog=prog, description=description)
+    p.add_argument("--strides", type=cli.positive_int, default=20, help="strides to walk (two steps each)")
+    p.add_argument("--seed", type=int, default=0, help="root seed of the arena and the target placements")
+    p.add_argument("--variant", default=walker_mod.DEFAULT_VARIANT, choices=sim.body.VARIANTS,
+                   help="body: 12dof (default; adds ankle roll, which lateral balance needs) or 10dof (the paper's "
+                        "body, which does not walk on flat feet; see README and python -m biplab.sim.study)")
+    p.add_argument("--controllers", default=None, metavar="NAMES",
+                   help="comma-separated online controllers to switch on (default: the config's defaults; 'none' "
+                        f"for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
+def walker_config(controller_names: str | None) -> walker_mod.WalkerConfig:
+    """The walker's config with the ``--controllers`` selection (None: the defaults); ValueError on a bad name."""
+    config = walker_mod.WalkerConfig()
+    if controller_names is None:
+        return config
+    names = [] if controller_names.strip() == "none" else [n.strip() for n in controller_names.split(",")]
+    return dataclasses.replace(config, controllers=controllers.ControllerConfig.only(*names))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit code (2 for usage and input errors)."""
-    parser = cli.ArgumentParser(prog="python -m biplab.sim.walk", description=__doc__.splitlines()[0])
-    parser.add_argument("--strides", type=cli.positive_int, default=20, help="strides to walk (two steps each)")
-    parser.add_argument("--seed", type=int, default=0, help="root seed of the arena and the target placements")
-    parser.add_argument("--variant", default=walker_mod.DEFAULT_VARIANT, choices=sim.body.VARIANTS,
-                        help="body: 12dof (default; adds ankle roll, which lateral balance needs) or 10dof (the "
-                             "paper's body, which does not walk on flat feet; see README and python -m "
-                             "biplab.sim.study)")
-    parser.add_argument("--controllers", default=None, metavar="NAMES",
-                        help="comma-separated online controllers to switch on (default: the config's defaults; "
-                             f"'none' for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
-    parser.add_argument("--vision", action="store_true",
-                        help="heading and stopping distance from the torso camera (biplab.vision.locate at 5 Hz) "
-                             "instead of ground truth")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    args = parser.parse_args(argv)
+    p = parser()
+    p.add_argument("--vision", action="store_true", help="moved: python -m biplab.experiment.vision_walk")
+    args = p.parse_args(argv)
+    if args.vision:  # the sim never imports vision: walking on vision is the composer's command
+        p.error("--vision moved to python -m biplab.experiment.vision_walk (the same options)")
     try:
-        config = walker_mod.WalkerConfig()
-        if args.controllers is not None:
-            names = [] if args.controllers.strip() == "none" else [n.strip() for n in args.controllers.split(",")]
-            config = dataclasses.replace(config, controllers=controllers.ControllerConfig.only(*names))
-        goal_fn = None
-        if args.vision:  # the command line composes sim with vision; the sim library never imports vision
-            from biplab.experiment.vision_goal import VisionGoal
-
-            goal_fn = VisionGoal()
-        result = run(args.strides, args.seed, config=config, variant=args.variant, goal_fn=goal_fn)
-        if goal_fn is not None:
-            result["vision_frames"] = goal_fn.frames
+        result = run(args.strides, args.seed, config=walker_config(args.controllers), variant=args.variant)
     except ValueError as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
         return cli.USAGE_ERROR
     cli.print_result(result, args.json)
     return 0

@@ -1,7 +1,8 @@
 """Score ``locate`` on rendered scenes against the simulator's ground truth.
 
-``python -m biplab.vision.evaluate --scenes N --seed S [--width W --height H] [--json]``. This is the one vision
-module that imports the simulator (it produces the ground truth); ``locate`` itself stays pure.
+``python -m biplab.experiment.vision_eval --scenes N --seed S [--width W --height H] [--json]``. It composes the
+simulator (which gives the ground truth) with vision, so it lives with the composer; ``biplab.vision`` never imports
+the simulator.
 Scenes: the task places the objects and randomises the light (``randomize_lighting=True``) at every reset; a
 scene generator seeded from ``--seed`` then moves some objects into view (some cut by the image border, some
 behind others) and empties every fifth frame by moving every object behind the robot.
@@ -15,7 +16,10 @@ import time
 
 import numpy as np
 
+import biplab.sim as sim
 from biplab import cli
+from biplab.sim import camera as sim_camera
+from biplab.sim.walk_to_object import OBJECT_LABELS
 from biplab.vision import detect, geometry
 
 MIN_VISIBLE_PX = 100  # objects with fewer visible pixels are "don't care": neither missed nor false
@@ -97,10 +101,6 @@ def _arrange(physics, labels, rng: np.random.Generator, index: int) -> None:
 
 def run(scenes: int, seed: int, width: int = 320, height: int = 240, method: str = "ground") -> dict:
     """Render ``scenes`` scenes from ``seed`` and return the summary metrics of ``locate`` on them."""
-    import biplab.sim as sim
-    from biplab.sim import camera as sim_camera
-    from biplab.sim.walk_to_object import OBJECT_LABELS
-
     sim_camera.check_resolution(width, height)
     env = sim.load(seed=seed, randomize_lighting=True)
     rng = np.random.default_rng(seed)
@@ -125,7 +125,7 @@ def run(scenes: int, seed: int, width: int = 320, height: int = 240, method: str
 
 def main(argv=None) -> int:
     """Run the evaluation from the command line and print the metrics (``--json``: one JSON object)."""
-    parser = cli.ArgumentParser(prog="python -m biplab.vision.evaluate", description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(prog="python -m biplab.experiment.vision_eval", description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=100, help="number of rendered scenes")
     parser.add_argument("--seed", type=int, default=0, help="root seed of placement and lighting")
     parser.add_argument("--width", type=int, default=320, help="image width px")

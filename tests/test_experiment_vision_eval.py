@@ -4,7 +4,7 @@ import json
 import subprocess
 import sys
 
-from biplab.vision import evaluate
+from biplab.experiment import vision_eval as evaluate
 
 
 def test_rendered_scenes_meet_the_accuracy_targets():
@@ -16,12 +16,12 @@ def test_rendered_scenes_meet_the_accuracy_targets():
 
 
 def test_cli_json_and_bad_arguments():
-    out = subprocess.run([sys.executable, "-m", "biplab.vision.evaluate", "--scenes", "2", "--seed", "5",
+    out = subprocess.run([sys.executable, "-m", "biplab.experiment.vision_eval", "--scenes", "2", "--seed", "5",
                           "--json"], capture_output=True, text=True, check=True)
     keys = {"precision", "recall", "label_accuracy", "position_error_median_m", "position_error_p95_m",
             "range_rel_error_median", "range_rel_error_p95", "bearing_error_median_deg",
             "false_detections_per_empty_frame", "locate_fps", "render_fps"}
     assert keys <= set(json.loads(out.stdout))
     for bad in (["--scenes", "0"], ["--scenes", "x"], ["--width", "4"], ["--bogus"]):
-        res = subprocess.run([sys.executable, "-m", "biplab.vision.evaluate", *bad], capture_output=True, text=True)
+        res = subprocess.run([sys.executable, "-m", "biplab.experiment.vision_eval", *bad], capture_output=True, text=True)
         assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, (bad, res.stderr)

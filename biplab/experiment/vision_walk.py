@@ -1,0 +1,35 @@
+"""The scripted walk on vision: ``python -m biplab.experiment.vision_walk --strides N --seed S [...]``.
+
+The options and the measurements of ``python -m biplab.sim.walk``, with the goal from the torso camera
+(``VisionGoal``: ``biplab.vision.locate`` at 5 Hz of simulated time) instead of ground truth; the JSON adds
+``vision_frames``. It lives with the composer because it joins the simulator and vision, which never import each
+other.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from biplab import cli
+from biplab.experiment.vision_goal import VisionGoal
+from biplab.sim import walk
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point; returns the exit code (2 for usage and input errors)."""
+    parser = walk.parser("python -m biplab.experiment.vision_walk", __doc__.splitlines()[0])
+    args = parser.parse_args(argv)
+    goal_fn = VisionGoal()
+    try:
+        result = walk.run(args.strides, args.seed, config=walk.walker_config(args.controllers),
+                          variant=args.variant, goal_fn=goal_fn)
+    except ValueError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return cli.USAGE_ERROR
+    result["vision_frames"] = goal_fn.frames
+    cli.print_result(result, args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
