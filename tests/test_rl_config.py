@@ -60,13 +60,14 @@ def test_increments_per_side(value):
 def test_goal_tolerance():
     with pytest.raises(ValueError, match="^goal_tolerance_deg must be None or >= 0"):
         AgentConfig(goal_tolerance_deg=-0.1)
-    assert AgentConfig(bin_width_deg=2.0).tolerance_deg == 1.0  # default: half a bin
+    assert AgentConfig().tolerance_deg == 2.0  # the experiment's
+    assert AgentConfig(bin_width_deg=2.0, goal_tolerance_deg=None).tolerance_deg == 1.0  # None: half a bin
     assert AgentConfig(goal_tolerance_deg=0.25).tolerance_deg == 0.25
 
 
 def test_stuck_ticks():
-    # 10 s at a 0.02-s tick = 500 ticks; 10 s at 0.3 s = floor(33.3) = 33; shorter than a tick -> 1
-    assert AgentConfig().stuck_ticks == 500
+    # 10 s at the 0.01-s tick = 1000 ticks; 10 s at 0.3 s = floor(33.3) = 33; shorter than a tick -> 1
+    assert AgentConfig().stuck_ticks == 1000
     assert AgentConfig(dt_s=0.3).stuck_ticks == 33
     assert AgentConfig(dt_s=0.1, stuck_seconds=0.3).stuck_ticks == 3  # 0.3 / 0.1 = 2.9999999999999996
     assert AgentConfig(dt_s=1.0, stuck_seconds=0.5).stuck_ticks == 1

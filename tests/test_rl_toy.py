@@ -20,9 +20,13 @@ def test_lag_joint_step_by_hand():
     assert joint.step(-14.0, -30.0) == pytest.approx(-14.0 - gain, abs=1e-12)  # clipped to -15
 
 
+# The toy joint's agent: 1-degree bins, steps of up to 5 degrees, a 0.02 s tick (the lag joint's), decay 0.95.
+TOY = dict(bin_width_deg=1.0, max_step_deg=5.0, epsilon_decay=0.95, goal_tolerance_deg=None, dt_s=0.02)
+
+
 def _cycle(algorithm: str, seed: int, episodes: int = 60):
     """Hip from -15 to its goal 15 deg (Table 2 range): learning episodes, then three execution episodes."""
-    cfg = AgentConfig(algorithm=algorithm)
+    cfg = AgentConfig(algorithm=algorithm, **TOY)
     joint = LagJoint(cfg.lo_deg, cfg.hi_deg)
     agent = JointAgent(cfg, np.random.default_rng(seed))
     learn = [run_episode(agent, joint, -15.0, 15.0, "learn")[0] for _ in range(episodes)]
@@ -56,7 +60,7 @@ def test_same_seed_same_run_other_seed_other_run():
 
 
 def test_episode_cap_and_summary_when_goal_not_reached():
-    cfg = AgentConfig(algorithm="q_learning")  # epsilon 0.9: mostly random in the first episode
+    cfg = AgentConfig(algorithm="q_learning", **TOY)  # epsilon 0.9: mostly random in the first episode
     agent = JointAgent(cfg, np.random.default_rng(0))
     summary, angles = run_episode(agent, LagJoint(cfg.lo_deg, cfg.hi_deg), -15.0, 15.0, "learn", max_iterations=3)
     assert (summary.iterations, summary.reached_goal, len(angles)) == (3, False, 4)

@@ -1,7 +1,8 @@
 """The joint agent's configuration: one frozen, validated dataclass (angles in degrees, times in seconds).
 
 The paper (section 2.2) names epsilon, learning rate, epsilon decay and discount but gives no values; the
-defaults below are ours, chosen so that the toy joint in ``biplab.rl.toy`` learns within tens of episodes.
+defaults below are the experiment's (``biplab.experiment.config.ExperimentConfig``, which a test keeps in step):
+the forgetting rule ``paper_decay``, a 10 ms control tick, 2-degree bins and goal tolerance, steps of up to 8 degrees.
 The paper writes "alpha" for both the reward's rate (eq. 5) and the learning rate (eq. 6), and both
 "lambda" and "gamma" for the discount: here they are ``reward_alpha``, ``learning_rate`` and ``gamma``.
 """
@@ -45,22 +46,22 @@ class AgentConfig:
     """Configuration of one tabular joint agent (one per hip, knee and ankle of each leg)."""
 
     # Learning rule, one of ALGORITHM_NAMES (see biplab.rl.algorithms for what each does).
-    algorithm: str = "paper_threshold"
+    algorithm: str = "paper_decay"
     # State space: the joint angle (deg) over [lo_deg, hi_deg], cut into bins of bin_width_deg.
     # The defaults are Table 2's hip pitch range; the loop passes each joint's own range.
     lo_deg: float = -15.0
     hi_deg: float = 100.0
-    bin_width_deg: float = 1.0
+    bin_width_deg: float = 2.0
     # Actions: angle increments (deg), increments_per_side evenly spaced magnitudes up to max_step_deg on
     # each side of 0 (the rate limit: no command changes the joint by more than max_step_deg per tick).
-    max_step_deg: float = 5.0
+    max_step_deg: float = 8.0
     increments_per_side: int = 2
     # Whether "hold" (increment 0) is an action; off by default, since holding never nears the goal.
     include_zero_action: bool = False
     # Exploration parameter (and, for paper_decay, the per-episode retention factor of the Q table).
     epsilon: float = 0.9
     # Per-learning-episode decay of epsilon (paper_threshold multiplies it in once, as the paper writes).
-    epsilon_decay: float = 0.95
+    epsilon_decay: float = 0.99
     # Step size of eq. (6).
     learning_rate: float = 0.5
     # Discount of eq. (6) (the paper's lambda).
@@ -69,11 +70,11 @@ class AgentConfig:
     reward_alpha: float = 0.1
     reward_form: str = "abs"
     # |goal - current| <= this (deg) counts as reached; None means half a bin.
-    goal_tolerance_deg: float | None = None
+    goal_tolerance_deg: float | None = 2.0
     goal_value: str = "absorbing"
     tie_break: str = "random"
     # Control tick (s) of the loop driving the agent, and the longest time (s) the joint may dwell in one state.
-    dt_s: float = 0.02
+    dt_s: float = 0.01
     stuck_seconds: float = 10.0
     # Whether execution-phase ticks also update Q (and apply forgetting); off: execution only reads.
     execution_updates_q: bool = False

@@ -1,0 +1,24 @@
+"""The library's defaults are the experiment's: an rl.AgentConfig made with no arguments learns as the experiment's
+agents do (only the joint's range is the experiment's to give), at the simulator's control tick."""
+
+import dataclasses
+
+from biplab.experiment.config import ExperimentConfig
+from biplab.rl import AgentConfig
+from biplab.sim import walk_to_object
+
+
+def test_agent_defaults_equal_the_experiment_defaults():
+    experiment, agent = ExperimentConfig(), AgentConfig()
+    shared = {f.name for f in dataclasses.fields(AgentConfig)} & {f.name for f in dataclasses.fields(ExperimentConfig)}
+    assert shared >= {"algorithm", "epsilon", "epsilon_decay", "gamma", "learning_rate", "bin_width_deg",
+                      "max_step_deg", "goal_tolerance_deg"}
+    assert {k: getattr(agent, k) for k in shared} == {k: getattr(experiment, k) for k in shared}
+    assert (agent.algorithm, agent.dt_s, agent.max_step_deg) == ("paper_decay", 0.01, 8.0)
+    assert agent.dt_s == walk_to_object.CONTROL_TIMESTEP
+
+
+def test_the_experiment_agent_differs_from_the_default_only_in_its_range():
+    made = ExperimentConfig().agent_config("left", "knee", control_dt=walk_to_object.CONTROL_TIMESTEP)
+    assert made == dataclasses.replace(AgentConfig(), lo_deg=made.lo_deg, hi_deg=made.hi_deg)
+    assert (made.lo_deg, made.hi_deg) == (-100.0, 100.0)  # Table 2's knee, 0..100 deg, measured from the goal
