@@ -10,6 +10,7 @@ increment in one 10 ms tick, so ceil(|goal - start| / max_step) is not reachable
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 import numpy as np
@@ -17,33 +18,42 @@ import numpy as np
 from biplab import cli
 from biplab.experiment import loop
 from biplab.experiment.config import ExperimentConfig
-from biplab.record import MemorySink
+from biplab.record import MemorySink, RunInfo
 from biplab.rl import JointAgent
-from biplab.rl.agent import Decision
-from biplab.rl.core import state_of, toward_goal_action
+from biplab.rl.core import toward_goal_action
 
 
-def _oracle_act(self: JointAgent, current_deg: float) -> Decision:
-    """Replacement for JointAgent.act: the largest increment toward the goal, no table read, no draw."""
-    ep = self._require_episode()
-    state = state_of(self.config, current_deg)
-    action = toward_goal_action(self.increments, ep.goal_deg, current_deg)
-    ep.iterations += 1
-    ep.pending_state, ep.pending_action = state, action
-    return Decision(state, action, float(self.increments[action]), float("nan"), False, "forced",
-                    tuple(float(v) for v in self._q[state]))
+class OracleAgent(JointAgent):
+    """A joint agent whose every choice is the largest increment toward its goal (no table read decides it).
+
+    It keeps the agent's bookkeeping (``JointAgent.act`` still runs, so iterations, rewards and the episode's end
+    are counted as for any agent) and sends the oracle's increment instead of the agent's.
+    """
+
+    def begin_episode(self, start_deg: float, goal_deg: float, phase: str = "learn") -> None:
+        self.goal_deg = goal_deg
+        super().begin_episode(start_deg, goal_deg, phase)
+
+    def act(self, current_deg: float):
+        decision = super().act(current_deg)
+        action = toward_goal_action(self.increments, self.goal_deg, current_deg)
+        return dataclasses.replace(decision, action=action, increment_deg=float(self.increments[action]),
+                                   random_value=float("nan"), explored=False, source="forced")
 
 
 def medians(n_strides: int, seed: int, oracle: bool) -> dict[str, float]:
-    """Run one session; return the execution-phase median iterations per joint."""
-    original = JointAgent.act
+    """Run one session (its agents replaced by ``OracleAgent``s when ``oracle``); return the execution-phase median
+    iterations per joint."""
+    config = ExperimentConfig(strides=(n_strides,), seed=seed)
+    sink = MemorySink()
+    sink.wants_checkpoints = False  # nothing here resumes
+    sink.start_run(RunInfo("bench", seed, config.algorithm, config.to_dict()))
+    session = loop.Session(config, 0, np.random.SeedSequence(seed).spawn(1)[0], "bench", sink)
     if oracle:
-        JointAgent.act = _oracle_act
-    try:
-        sink = MemorySink()
-        loop.run(ExperimentConfig(strides=(n_strides,), seed=seed), sink, "bench")
-    finally:
-        JointAgent.act = original
+        session.agents = {key: OracleAgent.from_state_dict(agent.state_dict())
+                          for key, agent in session.agents.items()}
+    for phase, stride in session.strides_left():
+        session.run_stride(phase, stride)
     ep = sink.frame("episodes")
     ex = ep[(ep.phase == "execute") & ep.reached_goal & (ep.iterations > 0)]
     return {joint: float(np.median(ex[ex.joint == joint].iterations)) for joint in ("hip", "knee", "ankle")}

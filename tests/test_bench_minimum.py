@@ -1,0 +1,28 @@
+"""The oracle of ``python -m biplab.experiment.bench_minimum``: a JointAgent subclass (no patched class) that always
+sends the largest increment toward its goal, while the episode is counted as any agent's."""
+
+import numpy as np
+
+from biplab.experiment.bench_minimum import OracleAgent
+from biplab.rl import AgentConfig, JointAgent
+
+
+def test_the_oracle_sends_the_largest_increment_toward_the_goal_and_counts_the_episode():
+    base = JointAgent(AgentConfig(lo_deg=-40.0, hi_deg=40.0), np.random.default_rng(0), name="left_knee")
+    agent = OracleAgent.from_state_dict(base.state_dict())  # the same tables and generator state
+    assert list(agent.increments) == [-8.0, -4.0, 4.0, 8.0]  # the default: 8 deg, two per side
+    agent.begin_episode(-30.0, 0.0, "learn")
+    angle, sent = -30.0, []
+    while True:
+        d = agent.act(angle)
+        sent.append(d.increment_deg)
+        angle += d.increment_deg  # a plant that moves the whole increment
+        if agent.observe(angle).reached_goal:
+            break
+    assert sent == [8.0, 8.0, 8.0, 8.0]  # -30 -> -22 -> -14 -> -6 -> 2, within the 2-degree tolerance
+    summary = agent.end_episode()
+    assert summary.iterations == 4 and summary.reached_goal
+    agent.begin_episode(10.0, 0.0, "execute")
+    assert agent.act(10.0).increment_deg == -8.0
+    base.begin_episode(10.0, 0.0, "execute")
+    assert base.act(10.0).source == "fallback"  # JointAgent itself is untouched: its empty table has no entry
