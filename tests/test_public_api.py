@@ -3,9 +3,9 @@ but the module's own objects (self, cls), no ``from library import _name``, and 
 patched by assigning to its attributes (a monkeypatch)."""
 
 import ast
-import pathlib
 
-ROOT = pathlib.Path(__file__).parents[1]
+from _package_scan import scan
+
 # Underscore names that are the documented public API of their library.
 DOCUMENTED = {"_exit"}  # os._exit: "exit the process without calling cleanup handlers" (the os module's docs)
 # Known pending cases, each to go when its owner's change lands (and then this test must fail on it no more).
@@ -54,12 +54,9 @@ def offences(source: str, name: str) -> list[str]:
 
 
 def test_no_private_attribute_of_another_library_and_no_monkeypatch_in_the_package():
-    found = [o for p in sorted((ROOT / "biplab").rglob("*.py"))
-             for o in offences(p.read_text(), str(p.relative_to(ROOT)))]
-    pending = {o for o in found if f"{o.split(':')[0]}: {o.split(': ', 1)[1]}" in PENDING}
-    assert [o for o in found if o not in pending] == []
-    gone = PENDING - {f"{o.split(':')[0]}: {o.split(': ', 1)[1]}" for o in pending}
-    assert not gone, f"no longer found, remove from PENDING: {sorted(gone)}"
+    found, gone = scan(offences, lambda o: f"{o.split(':')[0]}: {o.split(': ', 1)[1]}", PENDING)
+    assert found == []
+    assert not gone, f"no longer found, remove from PENDING: {gone}"
 
 
 def test_the_check_finds_private_attributes_imports_and_patches():

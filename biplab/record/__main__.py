@@ -49,6 +49,8 @@ def _progress(parallel: bool, stream=sys.stderr):
         stream.flush()
 
     return show
+
+
 def summary_table(rows: list[dict]) -> str:
     """Format the run's summary: one table of per-session values (a row per stride count), then one of
     per-joint iterations (a row per stride count and joint), each column saying what it counts."""
@@ -68,8 +70,7 @@ def summary_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point; returns the exit code (2 for usage and input errors)."""
+def _parser() -> cli.ArgumentParser:
     parser = cli.ArgumentParser(prog="python -m biplab.record", description=__doc__.splitlines()[0])
     parser.add_argument("--strides", type=cli.positive_int, nargs="+", default=None,
                         help="stride counts, one session each (default: 25 50 75 100)")
@@ -85,35 +86,69 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--run-id", default=None, metavar="ID", help="name the run (default: time, seed, random)")
     parser.add_argument("--resume", default=None, metavar="RUN_ID",
                         help="continue an interrupted run from its last recorded stride")
-    args = parser.parse_args(argv)
+    return parser
 
+
+def _config(parser, args):
+    """The run's validated config (None with ``--resume``: the recorded one is read later); exits 2 on bad input."""
     from biplab.experiment.config import ExperimentConfig
 
+    for flag, run_id in (("--run-id", args.run_id), ("--resume", args.resume)):
+        if run_id is not None and not _RUN_ID.match(run_id):
+            parser.error(f"{flag} {run_id!r}: a run id is 1-100 letters, digits, '.', '_' or '-', "
+                         f"starting with a letter or digit")
     if args.resume is not None:
         given = [f"--{k.replace('_', '-')}" for k in ("strides", "seed", "algorithm", "config", "run_id")
                  if getattr(args, k) is not None] + [f for f, on in (("--no-vision", args.no_vision),
                                                                     ("--no-rerun", args.no_rerun)) if on]
         if given:
             parser.error(f"--resume continues a run with its recorded config; {', '.join(given)} cannot be given")
-        config = None
-    else:
-        overrides = dict(strides=tuple(args.strides) if args.strides else None, seed=args.seed,
-                         algorithm=args.algorithm, vision=False if args.no_vision else None)
-        try:
-            if args.config:
-                config = ExperimentConfig.from_toml(args.config, **overrides)
-            else:
-                config = ExperimentConfig.from_mapping({}, **overrides)
-        except (ValueError, TypeError) as exc:
-            parser.error(str(exc))
-    for flag, run_id in (("--run-id", args.run_id), ("--resume", args.resume)):
-        if run_id is not None and not _RUN_ID.match(run_id):
-            parser.error(f"{flag} {run_id!r}: a run id is 1-100 letters, digits, '.', '_' or '-', "
-                         f"starting with a letter or digit")
+        return None
+    overrides = dict(strides=tuple(args.strides) if args.strides else None, seed=args.seed,
+                     algorithm=args.algorithm, vision=False if args.no_vision else None)
+    try:
+        if args.config:
+            return ExperimentConfig.from_toml(args.config, **overrides)
+        return ExperimentConfig.from_mapping({}, **overrides)
+    except (ValueError, TypeError) as exc:
+        parser.error(str(exc))
 
-    from biplab.experiment import loop
-    from biplab.record import DuckDBSink, FanOutSink, RecordError
+
+def _resumed(db, run_id: str):
+    """(config, checkpoints, rrd path) of an unfinished run; ValueError when it cannot be resumed."""
+    from biplab.experiment import checkpoint
+    from biplab.experiment.config import ExperimentConfig
+
+    row = db.run_row(run_id)
+    if row is None:
+        raise ValueError(f"--resume: no run {run_id!r} in {db.path}")
+    if row["status"] == "complete":
+        raise ValueError(f"--resume: run {run_id!r} is complete; there is nothing to resume")
+    config = ExperimentConfig.from_mapping(json.loads(row["config"]))
+    resume = db.checkpoints(run_id)
+    for n, saved in resume.items():  # data only: a tampered one is refused before anything runs
+        checkpoint.check(saved.state, n)
+    return config, resume, row["rrd_path"]
+
+
+def _new_run(db, out: pathlib.Path, config, args) -> tuple[str, str | None]:
+    """(run id, rrd path) of a new run; ValueError when the id or its recording exists already."""
     from biplab.record import rerun_layout
+
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    run_id = args.run_id or f"{stamp}-s{config.seed}-{uuid.uuid4().hex[:6]}"
+    rrd = None if args.no_rerun else rerun_layout.rrd_relpath(run_id)
+    if db.run_row(run_id) is not None:
+        raise ValueError(f"--run-id: run {run_id!r} exists already in {db.path}")
+    if rrd is not None and (out / rrd).exists():
+        raise ValueError(f"--run-id: a recording {out / rrd} exists already")
+    return run_id, rrd
+
+
+def _open(parser, args, config):
+    """Open the output: (sink, run id, config, checkpoints or None, rrd path); exits 2 on bad input, having
+    written nothing."""
+    from biplab.record import DuckDBSink, FanOutSink, RecordError
     from biplab.record.background import BackgroundSink
 
     out = pathlib.Path(args.out)
@@ -125,30 +160,13 @@ def main(argv: list[str] | None = None) -> int:
         db = DuckDBSink(out / "biplab.duckdb")
     except (RecordError, ValueError) as exc:
         parser.error(str(exc))
-    resume = None
     try:
+        resume = None
         if args.resume is not None:
             run_id = args.resume
-            row = db.run_row(run_id)
-            if row is None:
-                raise ValueError(f"--resume: no run {run_id!r} in {db.path}")
-            if row["status"] == "complete":
-                raise ValueError(f"--resume: run {run_id!r} is complete; there is nothing to resume")
-            config = ExperimentConfig.from_mapping(json.loads(row["config"]))
-            resume = db.checkpoints(run_id)
-            from biplab.experiment import checkpoint
-
-            for n, saved in resume.items():  # data only: a tampered one is refused before anything runs
-                checkpoint.check(saved.state, n)
-            rrd = row["rrd_path"]
+            config, resume, rrd = _resumed(db, run_id)
         else:
-            stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-            run_id = args.run_id or f"{stamp}-s{config.seed}-{uuid.uuid4().hex[:6]}"
-            rrd = None if args.no_rerun else rerun_layout.rrd_relpath(run_id)
-            if db.run_row(run_id) is not None:
-                raise ValueError(f"--run-id: run {run_id!r} exists already in {db.path}")
-            if rrd is not None and (out / rrd).exists():
-                raise ValueError(f"--run-id: a recording {out / rrd} exists already")
+            run_id, rrd = _new_run(db, out, config, args)
         sinks = [db]
         if rrd is not None:
             from biplab.record.rerun_sink import RerunSink
@@ -158,29 +176,45 @@ def main(argv: list[str] | None = None) -> int:
     except (RecordError, ValueError) as exc:
         db.close()
         parser.error(str(exc))
+    return sink, run_id, config, resume, rrd
+
+
+def _run(parser, args, sink, run_id: str, config, resume, rrd) -> int:
+    """Run the experiment into the open sink, report, and return the exit code (1: failed, 130: interrupted)."""
+    from biplab.experiment import loop
+    from biplab.record import RecordError
+
+    out = pathlib.Path(args.out)
     t0 = time.perf_counter()
     verb = "resuming" if resume is not None else "run"
     print(f"{verb} {run_id}: strides {list(config.strides)}, algorithm {config.algorithm}, seed {config.seed}"
           + (f", {args.jobs} jobs" if args.jobs > 1 else ""), file=sys.stderr)
-    progress = _progress(parallel=args.jobs > 1)
     try:
         with sink:
-            summary = loop.run(config, sink, run_id, progress=progress, jobs=args.jobs, resume=resume,
-                               rrd_path=rrd)
+            summary = loop.run(config, sink, run_id, progress=_progress(parallel=args.jobs > 1), jobs=args.jobs,
+                               resume=resume, rrd_path=rrd)
     except KeyboardInterrupt:
         print(f"\ninterrupted: run {run_id} keeps every stride written so far; continue it with "
               f"python -m biplab.record --resume {run_id} --out {out}", file=sys.stderr)
         return 130
     except (RecordError, ValueError, RuntimeError, OSError) as exc:  # a worker died, a disk filled, ...
-        first = cli.first_line(exc)
-        print(f"\n{parser.prog}: run {run_id} failed ({type(exc).__name__}: {first}); the strides written so far "
-              f"are kept: python -m biplab.record --resume {run_id} --out {out}", file=sys.stderr)
+        print(f"\n{parser.prog}: run {run_id} failed ({type(exc).__name__}: {cli.first_line(exc)}); the strides "
+              f"written so far are kept: python -m biplab.record --resume {run_id} --out {out}", file=sys.stderr)
         return 1
     print(file=sys.stderr)
     print(summary_table(summary))
     where = f"{out / 'biplab.duckdb'}" + (f" and {out / rrd}" if rrd else "")
     print(f"run {run_id} complete in {time.perf_counter() - t0:.1f} s -> {where}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point; returns the exit code (2 for usage and input errors)."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    config = _config(parser, args)  # validated before anything is opened or written
+    sink, run_id, config, resume, rrd = _open(parser, args, config)
+    return _run(parser, args, sink, run_id, config, resume, rrd)
 
 
 if __name__ == "__main__":

@@ -55,6 +55,46 @@ class RawStepRate:
         return self.steps / self.seconds if self.seconds else float("nan")
 
 
+class _Measures:
+    """What the walk measures each tick: cart-table ZMP of eq. (3) against the support polygon, attitude, path and
+    touches of the target."""
+
+    def __init__(self, physics, dt: float) -> None:
+        self.dt = dt
+        self.ticks = self.inside = self.touches = 0
+        self.pitch_sum = self.roll_sum = self.walked = 0.0
+        self.touching = False
+        self.restart(physics)
+
+    def restart(self, physics) -> None:
+        """After a reset: the path and the CoM velocity start again from the start pose."""
+        self.prev_xy, self.prev_vel = physics.torso_position()[:2], physics.center_of_mass_velocity()
+
+    def tick(self, physics) -> None:
+        self.ticks += 1
+        vel = physics.center_of_mass_velocity()
+        com = physics.center_of_mass()
+        p_zmp = zmp.cart_table_zmp(com, (vel - self.prev_vel) / self.dt)
+        self.prev_vel = vel
+        hull = physics.support_polygon()
+        self.inside += zmp.signed_margin(p_zmp, hull) >= 0.0 if len(hull) >= 3 else 0
+        pitch, roll = physics.torso_pitch_roll()
+        self.pitch_sum += abs(pitch)
+        self.roll_sum += abs(roll)
+        xy = physics.torso_position()[:2]
+        self.walked += float(np.hypot(*(xy - self.prev_xy)))
+        self.prev_xy = xy
+        now_touching = physics.touching(physics.target_label())
+        self.touches += now_touching and not self.touching
+        self.touching = now_touching
+
+    def result(self) -> dict:
+        n = max(self.ticks, 1)
+        return {"target_touches": self.touches, "distance_walked_m": self.walked, "zmp_inside_ratio": self.inside / n,
+                "mean_abs_pitch_deg": math.degrees(self.pitch_sum / n),
+                "mean_abs_roll_deg": math.degrees(self.roll_sum / n)}
+
+
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
         max_sim_s: float | None = None, variant: str = walker_mod.DEFAULT_VARIANT, design=None) -> dict:
     """Walk ``strides`` strides toward the (moving) target and return the measurements.
@@ -67,25 +107,18 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     config = config or walker_mod.WalkerConfig()
     env = sim.load(seed=seed, variant=variant, design=design)
     env.reset()
-    physics = env.physics
+    physics, task = env.physics, env.task  # the task judges the stops in front of the target and moves it on
     dt = env.control_timestep()
     n_sub = int(round(dt / physics.model.opt.timestep))
     walker = walker_mod.Walker(config, dt, variant)
     walker.reset(physics)
     goal_fn = goal_fn or (lambda p, w: p.object_positions()[p.target_label()][:2])
     max_sim_s = max_sim_s or strides * 2 * config.gait.step_period_s * 4 + 20.0
-
-    task = env.task  # it judges the stops in front of the target and moves it on
-    falls = touches = ticks = inside = 0
-    pitch_sum = roll_sum = walked = 0.0
-    prev_xy = physics.torso_position()[:2]
-    prev_vel = physics.center_of_mass_velocity()
-    touching = False
-    t0 = time.perf_counter()
-    physics_steps = 0
-    loop_s = 0.0  # wall time inside the walker and env.step only: the measurements below are not counted
-    raw = RawStepRate(physics)
+    measures, raw = _Measures(physics, dt), RawStepRate(physics)
+    falls = physics_steps = 0
+    loop_s = 0.0  # wall time inside the walker and env.step only: the measurements are not counted
     last_step = -1
+    t0 = time.perf_counter()
     while walker.steps_taken < 2 * strides and physics.data.time < max_sim_s:
         walker.goal = goal_fn(physics, walker)
         t_tick = time.perf_counter()
@@ -95,53 +128,22 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
         ts = env.step(ref)
         loop_s += time.perf_counter() - t_tick
         physics_steps += n_sub
-        ticks += 1
         if walker.steps_taken != last_step:  # once per step: a raw-rate burst under the same load
             last_step = walker.steps_taken
             raw.burst(physics)
-        # Measurements: cart-table ZMP of eq. (3) against the support polygon, attitude, path, touches.
-        vel = physics.center_of_mass_velocity()
-        com = physics.center_of_mass()
-        p_zmp = zmp.cart_table_zmp(com, (vel - prev_vel) / dt)
-        prev_vel = vel
-        hull = physics.support_polygon()
-        inside += zmp.signed_margin(p_zmp, hull) >= 0.0 if len(hull) >= 3 else 0
-        pitch, roll = physics.torso_pitch_roll()
-        pitch_sum += abs(pitch)
-        roll_sum += abs(roll)
-        xy = physics.torso_position()[:2]
-        walked += float(np.hypot(*(xy - prev_xy)))
-        prev_xy = xy
-        now_touching = physics.touching(physics.target_label())
-        touches += now_touching and not touching
-        touching = now_touching
+        measures.tick(physics)
         if ts.last():  # a fall: count it, start again from the start pose, keep walking
             falls += 1
             env.reset()
             walker.reset(physics)
-            if hasattr(goal_fn, "reset"):
-                goal_fn.reset()  # the arena was laid anew: a goal estimator must look again
-            prev_xy, prev_vel = physics.torso_position()[:2], physics.center_of_mass_velocity()
-            continue
-        if len(task.stop_distances) > moves and hasattr(goal_fn, "reset"):
-            goal_fn.reset()  # the target moved: a goal estimator forgets where it was
-    wall = time.perf_counter() - t0
-    return {
-        "variant": variant,
-        "controllers": list(config.controllers.enabled()),
-        "strides": walker.steps_taken // 2,
-        "falls": falls,
-        "targets_reached": task.reached,
-        "stop_distance_max_m": max(task.stop_distances) if task.stop_distances else None,
-        "target_touches": touches,
-        "distance_walked_m": walked,
-        "zmp_inside_ratio": inside / max(ticks, 1),
-        "mean_abs_pitch_deg": math.degrees(pitch_sum / max(ticks, 1)),
-        "mean_abs_roll_deg": math.degrees(roll_sum / max(ticks, 1)),
-        "wall_s": wall,
-        "physics_steps_per_s": physics_steps / loop_s,
-        "raw_mj_steps_per_s": raw.rate,
-    }
+            measures.restart(physics)
+        if (ts.last() or len(task.stop_distances) > moves) and hasattr(goal_fn, "reset"):
+            goal_fn.reset()  # the arena was laid anew or the target moved: a goal estimator must look again
+    return {"variant": variant, "controllers": list(config.controllers.enabled()),
+            "strides": walker.steps_taken // 2, "falls": falls, "targets_reached": task.reached,
+            "stop_distance_max_m": max(task.stop_distances) if task.stop_distances else None, **measures.result(),
+            "wall_s": time.perf_counter() - t0, "physics_steps_per_s": physics_steps / loop_s,
+            "raw_mj_steps_per_s": raw.rate}
 
 
 def parser(prog: str = "python -m biplab.sim.walk", description: str = __doc__.splitlines()[0]):
