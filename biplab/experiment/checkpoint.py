@@ -6,11 +6,11 @@ UTF-8 JSON document. Nothing read back is unpickled, evaluated or imported:
 - ``mjstate``: the MuJoCo state, ``mujoco.mj_getState(..., mjSTATE_INTEGRATION)`` (positions, velocities, actuator
   and warm-start state, controls, mocap poses of the arena objects, user data such as the target's index, time);
   restoring sets it with ``mj_setState`` and recomputes the derived quantities with ``mj_forward``.
-- ``state.json``: the session's state (``SESSION_STATE``) as a tree of numbers, strings, lists and tagged nodes: ``{"array": k}`` for the archive's
-  array ``a<k>``, a numpy scalar, a generator's ``bit_generator.state`` (a JSON-able dict), a
-  ``state_dict()`` (the agents' Q and lookup tables, counters and generators: ``rl.JointAgent.state_dict``), and
-  the task's ``state_dict()`` (its random state and the approach's counters) and the fields of the walker's and
-  the vision goal's objects.
+- ``state_json``: the session's state (``SESSION_STATE``) as a tree of numbers, strings, lists and tagged nodes:
+  ``{"array": k}`` for the archive's array ``a<k>``, a numpy scalar, a generator's ``bit_generator.state`` (a
+  JSON-able dict), an object's ``state_dict()`` (the agents': Q and lookup tables, counters and generator, see
+  ``rl.JointAgent.state_dict``; the task's: its random state and the approach's counters) and the fields of the
+  walker's and the vision goal's objects.
 
 What a checkpoint can change is data, never behaviour: an object's fields are written into the object of the same
 class that the freshly built session already has at that place (built from the same config, index and seed); a
@@ -112,8 +112,9 @@ def restore(session, state: bytes) -> None:
             raise ValueError(f"MuJoCo state of shape {mjstate.shape}, this model has {size} values")
         decoder = _Decoder(arrays)
         values = {k: decoder.decode(doc["session"][k], getattr(session, k)) for k in SESSION_STATE}
-    except ValueError as exc:
-        raise ValueError(f"the checkpoint of session {session.n_strides} does not fit this biplab ({exc})") \
+    except Exception as exc:  # ValueError from the checks, or a tree the session's objects refuse
+        reason = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
+        raise ValueError(f"the checkpoint of session {session.n_strides} does not fit this biplab ({reason})") \
             from None
     for key, value in values.items():
         setattr(session, key, value)

@@ -273,7 +273,8 @@ CHECKPOINTS = Table(
         _c("phase", "VARCHAR", "", "phase of the last committed stride", values=PHASES),
         _c("stride", "INTEGER", "", "the last committed stride of that phase", minimum=1),
         _c("next_step", "BIGINT", "ticks", "the session's next control tick (steps.step)", minimum=0),
-        _c("state", "BLOB", "", "the session state (zlib-compressed pickle; opaque, version-bound)"),
+        _c("state", "BLOB", "", "the session state, zlib-compressed: an .npz of numeric arrays and JSON "
+           "(biplab.experiment.checkpoint; data only, version-bound)"),
     ),
     primary_key=("run_id", "n_strides"),
 )
