@@ -22,3 +22,9 @@ def test_the_experiment_agent_differs_from_the_default_only_in_its_range():
     made = ExperimentConfig().agent_config("left", "knee", control_dt=walk_to_object.CONTROL_TIMESTEP)
     assert made == dataclasses.replace(AgentConfig(), lo_deg=made.lo_deg, hi_deg=made.hi_deg)
     assert (made.lo_deg, made.hi_deg) == (-100.0, 100.0)  # Table 2's knee, 0..100 deg, measured from the goal
+
+
+def test_the_vision_goal_defaults_to_the_experiment_rate():
+    from biplab.experiment.vision_goal import VisionGoal
+
+    assert VisionGoal().period_s == 1.0 / ExperimentConfig().vision_rate_hz == 0.5

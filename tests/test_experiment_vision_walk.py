@@ -10,7 +10,7 @@ class CheckedVisionGoal(VisionGoal):
     """Records, beside each goal estimate, where the simulator really has the target (for the test only)."""
 
     def __init__(self):
-        super().__init__()
+        super().__init__(rate_hz=5.0)
         self.pairs = []
 
     def __call__(self, physics, walker):

@@ -95,7 +95,10 @@ def read(state: bytes) -> tuple[dict, np.ndarray, dict[str, np.ndarray]]:
 
 
 def check(state: bytes, n_strides: int) -> None:
-    """Raise ValueError (one line) unless ``state`` reads as a checkpoint (before a resume starts anything)."""
+    """Raise ValueError (one line) unless ``state`` reads as a checkpoint (before a resume starts anything).
+
+    A checkpoint names classes of loaded modules only: import the session's (``biplab.experiment.loop``) first.
+    """
     try:
         read(state)
     except ValueError as exc:

@@ -1,8 +1,9 @@
 """The walker's goal from the torso camera: render at a fixed rate, locate the target by label, remember it.
 
-Frames are rendered every ``1 / rate_hz`` s of simulated time (5 Hz by default), not every physics step. The target's
-world position is the median of its last few detections; it is remembered when the object leaves the view (it does
-on the final approach: the camera looks 15 deg down and sees the floor from about 1.2 m ahead). Until the target
+Frames are rendered every ``1 / rate_hz`` s of simulated time (by default the experiment's 2 Hz), not every
+physics step. The target's world position is the median of its last few detections; it is remembered when the
+object leaves the view (it does on the final approach: the camera looks 15 deg down and sees the floor from about
+1.2 m ahead). Until the target
 has been seen, the walker is asked to search by turning in place. A reached target is moved on within a second, so
 standing longer than ``give_up_s`` in front of the remembered position means the estimate was wrong (another object
 taken for the target): it is forgotten and the search starts again.
@@ -14,10 +15,11 @@ import collections
 
 import numpy as np
 
+from biplab.experiment.config import ExperimentConfig
 from biplab.sim import camera as sim_camera
 from biplab.vision import locate
 
-DEFAULT_RATE_HZ = 5.0
+DEFAULT_RATE_HZ = ExperimentConfig.vision_rate_hz  # the experiment's (2 Hz); the scripted vision walk uses 5 Hz
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 320, 240
 
 

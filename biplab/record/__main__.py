@@ -116,7 +116,7 @@ def _config(parser, args):
 
 def _resumed(db, run_id: str):
     """(config, checkpoints, rrd path) of an unfinished run; ValueError when it cannot be resumed."""
-    from biplab.experiment import checkpoint
+    from biplab.experiment import checkpoint, loop  # noqa: F401  (loop: the session's classes a checkpoint names)
     from biplab.experiment.config import ExperimentConfig
 
     row = db.run_row(run_id)
