@@ -12,10 +12,16 @@ from biplab.record import DuckDBSink
 
 
 def test_sigkill_leaves_whole_strides_and_the_next_start_marks_the_run_interrupted(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "biplab.record", "--strides", "300", "--no-vision", "--seed", "4",
-                             "--out", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = tmp_path / "record.log"
+    with open(log, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "biplab.record", "--strides", "300", "--no-vision", "--seed",
+                                 "4", "--out", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=err)
     db = tmp_path / "biplab.duckdb"
-    time.sleep(8.0)  # start-up plus some strides (a 300-stride session lasts far longer than this)
+    deadline = time.time() + 300  # start-up plus some strides, however loaded the machine (300 strides last longer)
+    while "learn      8/300" not in log.read_text() and time.time() < deadline:
+        assert proc.poll() is None, "the recording ended before it could be killed"
+        time.sleep(0.05)
+    time.sleep(0.5)  # the strides in flight (at most four) reach the database
     assert proc.poll() is None, "the recording ended before it could be killed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
