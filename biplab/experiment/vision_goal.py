@@ -1,8 +1,9 @@
 """The walker's goal from the torso camera: render at a fixed rate, locate the target by label, remember it.
 
-Frames are rendered every ``1 / rate_hz`` s of simulated time (5 Hz by default), not every physics step. The target's
-world position is the median of its last few detections; it is remembered when the object leaves the view (it does
-on the final approach: the camera looks 15 deg down and sees the floor from about 1.2 m ahead). Until the target
+Frames are rendered every ``1 / rate_hz`` s of simulated time (by default the experiment's 2 Hz), not every
+physics step. The target's world position is the median of its last few detections; it is remembered when the
+object leaves the view (it does on the final approach: the camera looks 15 deg down and sees the floor from about
+1.2 m ahead). Until the target
 has been seen, the walker is asked to search by turning in place. A reached target is moved on within a second, so
 standing longer than ``give_up_s`` in front of the remembered position means the estimate was wrong (another object
 taken for the target): it is forgotten and the search starts again.
@@ -14,15 +15,18 @@ import collections
 
 import numpy as np
 
+from biplab.experiment.config import ExperimentConfig
 from biplab.sim import camera as sim_camera
 from biplab.vision import locate
 
-DEFAULT_RATE_HZ = 5.0
+DEFAULT_RATE_HZ = ExperimentConfig.vision_rate_hz  # the experiment's (2 Hz); the scripted vision walk uses 5 Hz
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 320, 240
 
 
 class VisionGoal:
     """Callable ``(physics, walker) -> goal xy or None`` for ``biplab.sim.walk.run``."""
+
+    CHECKPOINT_SKIP = ("last_image", "last_camera")  # the latest frame: only recorders look at it
 
     def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  memory: int = 3, give_up_s: float = 3.0) -> None:
@@ -40,12 +44,6 @@ class VisionGoal:
         self.last_frame: list = []  # every Detection of the latest frame (all labels)
         self.last_image = None  # the latest frame (H, W, 3 uint8) and its camera model, for recorders
         self.last_camera = None
-
-    def __getstate__(self) -> dict:
-        """Pickled state (a session checkpoint) without the latest frame, which only recorders look at."""
-        state = dict(self.__dict__)
-        state["last_image"] = state["last_camera"] = None
-        return state
 
     def reset(self) -> None:
         """Forget the target's position (it has been moved)."""

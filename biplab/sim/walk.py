@@ -1,7 +1,8 @@
 """Scripted walk (no learning) toward the target object: ``python -m biplab.sim.walk --strides N --seed S``.
 
-Each time the robot has stopped in front of the target, the target moves to a new random place 2-4 m away within
-+-45 deg of the robot's heading and the walk goes on (the paper's dynamic environment). With ``--json`` the
+Each time the robot has stopped in front of the target, the task moves the target to a new random place 2-4 m away
+within +-45 deg of the robot's heading and the walk goes on (the paper's dynamic environment; the rule is
+``walk_to_object.WalkToObject``'s). With ``--json`` the
 command prints one JSON object of the measurements; otherwise a short table.
 """
 
@@ -16,9 +17,7 @@ import numpy as np
 
 import biplab.sim as sim
 from biplab import cli
-from biplab.sim import controllers, walk_to_object, walker as walker_mod, zmp
-
-REACH_M = walk_to_object.TARGET_REACHED_M
+from biplab.sim import controllers, walker as walker_mod, zmp
 
 
 class RawStepRate:
@@ -56,36 +55,44 @@ class RawStepRate:
         return self.steps / self.seconds if self.seconds else float("nan")
 
 
-class TargetWatcher:
-    """Decides when the robot has stopped in front of the target, and then moves the target on.
+class _Measures:
+    """What the walk measures each tick: cart-table ZMP of eq. (3) against the support polygon, attitude, path and
+    touches of the target."""
 
-    "Stopped in front" means the walker has stood for ``settle_s`` within ``REACH_M + 0.3`` m of the target's
-    centre; the stop counts as reaching the target when within ``REACH_M``. The target then moves 2-4 m away
-    within +-45 deg of the robot's heading (the paper's dynamic environment), and ``on_move`` runs (a goal
-    estimator forgets the old position there).
-    """
+    def __init__(self, physics, dt: float) -> None:
+        self.dt = dt
+        self.ticks = self.inside = self.touches = 0
+        self.pitch_sum = self.roll_sum = self.walked = 0.0
+        self.touching = False
+        self.restart(physics)
 
-    def __init__(self, env, on_move=None, settle_s: float = 0.5) -> None:
-        self.env, self.on_move, self.settle_s = env, on_move, settle_s
-        self.dt = env.control_timestep()
-        self.stop_distances: list[float] = []
-        self.reached = 0
-        self._standing_ticks = 0
+    def restart(self, physics) -> None:
+        """After a reset: the path and the CoM velocity start again from the start pose."""
+        self.prev_xy, self.prev_vel = physics.torso_position()[:2], physics.center_of_mass_velocity()
 
-    def update(self, walker) -> None:
-        """Call once per control tick, after ``env.step``."""
-        physics = self.env.physics
-        self._standing_ticks = self._standing_ticks + 1 if walker.standing else 0
-        if self._standing_ticks * self.dt < self.settle_s:
-            return
-        dist = physics.distance_to_target()
-        if dist <= REACH_M + 0.3:
-            self.stop_distances.append(dist)
-            self.reached += dist <= REACH_M
-            self.env.task.move_target(physics, physics.torso_yaw(), tuple(physics.torso_position()[:2]))
-            if self.on_move is not None:
-                self.on_move()
-            self._standing_ticks = 0
+    def tick(self, physics) -> None:
+        self.ticks += 1
+        vel = physics.center_of_mass_velocity()
+        com = physics.center_of_mass()
+        p_zmp = zmp.cart_table_zmp(com, (vel - self.prev_vel) / self.dt)
+        self.prev_vel = vel
+        hull = physics.support_polygon()
+        self.inside += zmp.signed_margin(p_zmp, hull) >= 0.0 if len(hull) >= 3 else 0
+        pitch, roll = physics.torso_pitch_roll()
+        self.pitch_sum += abs(pitch)
+        self.roll_sum += abs(roll)
+        xy = physics.torso_position()[:2]
+        self.walked += float(np.hypot(*(xy - self.prev_xy)))
+        self.prev_xy = xy
+        now_touching = physics.touching(physics.target_label())
+        self.touches += now_touching and not self.touching
+        self.touching = now_touching
+
+    def result(self) -> dict:
+        n = max(self.ticks, 1)
+        return {"target_touches": self.touches, "distance_walked_m": self.walked, "zmp_inside_ratio": self.inside / n,
+                "mean_abs_pitch_deg": math.degrees(self.pitch_sum / n),
+                "mean_abs_roll_deg": math.degrees(self.roll_sum / n)}
 
 
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
@@ -100,111 +107,80 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     config = config or walker_mod.WalkerConfig()
     env = sim.load(seed=seed, variant=variant, design=design)
     env.reset()
-    physics = env.physics
+    physics, task = env.physics, env.task  # the task judges the stops in front of the target and moves it on
     dt = env.control_timestep()
     n_sub = int(round(dt / physics.model.opt.timestep))
     walker = walker_mod.Walker(config, dt, variant)
     walker.reset(physics)
     goal_fn = goal_fn or (lambda p, w: p.object_positions()[p.target_label()][:2])
     max_sim_s = max_sim_s or strides * 2 * config.gait.step_period_s * 4 + 20.0
-
-    watcher = TargetWatcher(env, on_move=getattr(goal_fn, "reset", None))
-    falls = touches = ticks = inside = 0
-    pitch_sum = roll_sum = walked = 0.0
-    prev_xy = physics.torso_position()[:2]
-    prev_vel = physics.center_of_mass_velocity()
-    touching = False
-    t0 = time.perf_counter()
-    physics_steps = 0
-    loop_s = 0.0  # wall time inside the walker and env.step only: the measurements below are not counted
-    raw = RawStepRate(physics)
+    measures, raw = _Measures(physics, dt), RawStepRate(physics)
+    falls = physics_steps = 0
+    loop_s = 0.0  # wall time inside the walker and env.step only: the measurements are not counted
     last_step = -1
+    t0 = time.perf_counter()
     while walker.steps_taken < 2 * strides and physics.data.time < max_sim_s:
         walker.goal = goal_fn(physics, walker)
         t_tick = time.perf_counter()
-        ts = env.step(walker(physics))
+        ref = walker(physics)
+        task.report_standing(walker.standing)
+        moves = len(task.stop_distances)
+        ts = env.step(ref)
         loop_s += time.perf_counter() - t_tick
         physics_steps += n_sub
-        ticks += 1
         if walker.steps_taken != last_step:  # once per step: a raw-rate burst under the same load
             last_step = walker.steps_taken
             raw.burst(physics)
-        # Measurements: cart-table ZMP of eq. (3) against the support polygon, attitude, path, touches.
-        vel = physics.center_of_mass_velocity()
-        com = physics.center_of_mass()
-        p_zmp = zmp.cart_table_zmp(com, (vel - prev_vel) / dt)
-        prev_vel = vel
-        hull = physics.support_polygon()
-        inside += zmp.signed_margin(p_zmp, hull) >= 0.0 if len(hull) >= 3 else 0
-        pitch, roll = physics.torso_pitch_roll()
-        pitch_sum += abs(pitch)
-        roll_sum += abs(roll)
-        xy = physics.torso_position()[:2]
-        walked += float(np.hypot(*(xy - prev_xy)))
-        prev_xy = xy
-        now_touching = physics.touching(physics.target_label())
-        touches += now_touching and not touching
-        touching = now_touching
+        measures.tick(physics)
         if ts.last():  # a fall: count it, start again from the start pose, keep walking
             falls += 1
             env.reset()
             walker.reset(physics)
-            if hasattr(goal_fn, "reset"):
-                goal_fn.reset()  # the arena was laid anew: a goal estimator must look again
-            prev_xy, prev_vel = physics.torso_position()[:2], physics.center_of_mass_velocity()
-            continue
-        watcher.update(walker)
-    wall = time.perf_counter() - t0
-    return {
-        "variant": variant,
-        "controllers": list(config.controllers.enabled()),
-        "strides": walker.steps_taken // 2,
-        "falls": falls,
-        "targets_reached": watcher.reached,
-        "stop_distance_max_m": max(watcher.stop_distances) if watcher.stop_distances else None,
-        "target_touches": touches,
-        "distance_walked_m": walked,
-        "zmp_inside_ratio": inside / max(ticks, 1),
-        "mean_abs_pitch_deg": math.degrees(pitch_sum / max(ticks, 1)),
-        "mean_abs_roll_deg": math.degrees(roll_sum / max(ticks, 1)),
-        "wall_s": wall,
-        "physics_steps_per_s": physics_steps / loop_s,
-        "raw_mj_steps_per_s": raw.rate,
-    }
+            measures.restart(physics)
+        if (ts.last() or len(task.stop_distances) > moves) and hasattr(goal_fn, "reset"):
+            goal_fn.reset()  # the arena was laid anew or the target moved: a goal estimator must look again
+    return {"variant": variant, "controllers": list(config.controllers.enabled()),
+            "strides": walker.steps_taken // 2, "falls": falls, "targets_reached": task.reached,
+            "stop_distance_max_m": max(task.stop_distances) if task.stop_distances else None, **measures.result(),
+            "wall_s": time.perf_counter() - t0, "physics_steps_per_s": physics_steps / loop_s,
+            "raw_mj_steps_per_s": raw.rate}
+
+
+def parser(prog: str = "python -m biplab.sim.walk", description: str = __doc__.splitlines()[0]):
+    """The walk's command-line options (``biplab.experiment.vision_walk`` takes the same)."""
+    p = cli.ArgumentParser(prog=prog, description=description)
+    p.add_argument("--strides", type=cli.positive_int, default=20, help="strides to walk (two steps each)")
+    p.add_argument("--seed", type=int, default=0, help="root seed of the arena and the target placements")
+    p.add_argument("--variant", default=walker_mod.DEFAULT_VARIANT, choices=sim.body.VARIANTS,
+                   help="body: 12dof (default; adds ankle roll, which lateral balance needs) or 10dof (the paper's "
+                        "body, which does not walk on flat feet; see README and python -m biplab.sim.study)")
+    p.add_argument("--controllers", default=None, metavar="NAMES",
+                   help="comma-separated online controllers to switch on (default: the config's defaults; 'none' "
+                        f"for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
+def walker_config(controller_names: str | None) -> walker_mod.WalkerConfig:
+    """The walker's config with the ``--controllers`` selection (None: the defaults); ValueError on a bad name."""
+    config = walker_mod.WalkerConfig()
+    if controller_names is None:
+        return config
+    names = [] if controller_names.strip() == "none" else [n.strip() for n in controller_names.split(",")]
+    return dataclasses.replace(config, controllers=controllers.ControllerConfig.only(*names))
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit code (2 for usage and input errors)."""
-    parser = cli.ArgumentParser(prog="python -m biplab.sim.walk", description=__doc__.splitlines()[0])
-    parser.add_argument("--strides", type=cli.positive_int, default=20, help="strides to walk (two steps each)")
-    parser.add_argument("--seed", type=int, default=0, help="root seed of the arena and the target placements")
-    parser.add_argument("--variant", default=walker_mod.DEFAULT_VARIANT, choices=sim.body.VARIANTS,
-                        help="body: 12dof (default; adds ankle roll, which lateral balance needs) or 10dof (the "
-                             "paper's body, which does not walk on flat feet; see README and python -m "
-                             "biplab.sim.study)")
-    parser.add_argument("--controllers", default=None, metavar="NAMES",
-                        help="comma-separated online controllers to switch on (default: the config's defaults; "
-                             f"'none' for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
-    parser.add_argument("--vision", action="store_true",
-                        help="heading and stopping distance from the torso camera (biplab.vision.locate at 5 Hz) "
-                             "instead of ground truth")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    args = parser.parse_args(argv)
+    p = parser()
+    p.add_argument("--vision", action="store_true", help="moved: python -m biplab.experiment.vision_walk")
+    args = p.parse_args(argv)
+    if args.vision:  # the sim never imports vision: walking on vision is the composer's command
+        p.error("--vision moved to python -m biplab.experiment.vision_walk (the same options)")
     try:
-        config = walker_mod.WalkerConfig()
-        if args.controllers is not None:
-            names = [] if args.controllers.strip() == "none" else [n.strip() for n in args.controllers.split(",")]
-            config = dataclasses.replace(config, controllers=controllers.ControllerConfig.only(*names))
-        goal_fn = None
-        if args.vision:  # the command line composes sim with vision; the sim library never imports vision
-            from biplab.experiment.vision_goal import VisionGoal
-
-            goal_fn = VisionGoal()
-        result = run(args.strides, args.seed, config=config, variant=args.variant, goal_fn=goal_fn)
-        if goal_fn is not None:
-            result["vision_frames"] = goal_fn.frames
+        result = run(args.strides, args.seed, config=walker_config(args.controllers), variant=args.variant)
     except ValueError as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
         return cli.USAGE_ERROR
     cli.print_result(result, args.json)
     return 0
