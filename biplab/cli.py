@@ -34,6 +34,17 @@ def positive_int(text: str) -> int:
     return value
 
 
+def count(text: str) -> int:
+    """Parse a non-negative integer for argparse."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {value}")
+    return value
+
+
 def print_result(result: dict, as_json: bool) -> None:
     """Print a flat result dict as one JSON object or as an aligned two-column table."""
     if as_json:

@@ -7,13 +7,16 @@ import sys
 import time
 
 import duckdb
+import pytest
 
 from biplab.record import DuckDBSink
 
 
-def test_sigkill_leaves_whole_strides_and_the_next_start_marks_the_run_interrupted(tmp_path):
+@pytest.mark.parametrize("jobs", ["1", "0"])  # a session worker beside the recording process; all in one (sweeps)
+def test_sigkill_leaves_whole_strides_and_the_next_start_marks_the_run_interrupted(tmp_path, jobs):
     proc = subprocess.Popen([sys.executable, "-m", "biplab.record", "--strides", "300", "--no-vision", "--seed", "4",
-                             "--out", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             "--out", str(tmp_path), "--jobs", jobs], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     db = tmp_path / "biplab.duckdb"
     time.sleep(8.0)  # start-up plus some strides (a 300-stride session lasts far longer than this)
     assert proc.poll() is None, "the recording ended before it could be killed"

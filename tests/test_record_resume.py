@@ -72,7 +72,7 @@ def runs(tmp_path_factory):
     after_kill["orphans"] = [w.pid for w in workers if _alive(w)]
     after_kill["rrd"] = {(leg, joint): set(_reward_rows(out / "runs" / "killed.rrd", leg, joint))
                          for leg in ("left", "right") for joint in ("hip", "knee", "ankle")}
-    resumed = _record(out, "--resume", "killed")
+    resumed = _record(out, "--resume", "killed", "--jobs", "0")  # killed beside a worker, resumed in one process
     whole = _record(out, "--run-id", "whole", *ARGS)
     jobs = _record(out, "--run-id", "jobs2", "--jobs", "2", *ARGS)
     return out, after_kill, resumed, whole, jobs

@@ -80,8 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="data", metavar="DIR", help="output directory (default: data/)")
     parser.add_argument("--no-vision", action="store_true", help="walk to the target's true position")
     parser.add_argument("--no-rerun", action="store_true", help="DuckDB only: no Rerun recording")
-    parser.add_argument("--jobs", type=cli.positive_int, default=1, metavar="N",
-                        help="run the sessions in N worker processes while this one records (default 1)")
+    parser.add_argument("--jobs", type=cli.count, default=1, metavar="N",
+                        help="run the sessions in N worker processes while this one records (default 1); 0: in "
+                             "this process, recording on a thread (the least CPU, for runs side by side)")
     parser.add_argument("--run-id", default=None, metavar="ID", help="name the run (default: time, seed, random)")
     parser.add_argument("--resume", default=None, metavar="RUN_ID",
                         help="continue an interrupted run from its last recorded stride")

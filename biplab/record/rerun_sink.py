@@ -362,6 +362,10 @@ class _Video:
 
     KEYINT = 40  # frames between keyframes: 20 s at the vision rate of 2 Hz
     CRF = 35
+    # SVT-AV1's level of parallelism: one thread. A low-delay stream of small frames leaves its thread pool little
+    # to share, and the pool's threads cost CPU the simulation could use; the samples are the same bytes either way
+    # (tests/test_rerun_sink.py).
+    THREADS = 1
 
     def __init__(self):
         self._ctx = None
@@ -379,7 +383,8 @@ class _Video:
             ctx.time_base, ctx.framerate = fractions.Fraction(1, 2), 2
             ctx.max_b_frames = 0
             ctx.options = {"preset": "10", "crf": str(self.CRF),
-                           "svtav1-params": f"pred-struct=1:keyint={self.KEYINT}:lookahead=0:hierarchical-levels=0"}
+                           "svtav1-params": f"pred-struct=1:keyint={self.KEYINT}:lookahead=0:hierarchical-levels=0:"
+                                            f"lp={self.THREADS}"}
             self._ctx = ctx
         samples, keys = [], []
         for image in images:

@@ -97,8 +97,8 @@ def sweep(plan, db, engine, rerun: bool = True, log=sys.stderr) -> dict:
                    "none": "found complete in its shard"}.get(result["action"], result["action"])
             print(f"  [{state['k']}/{len(todo)}] {run_id}: {result['status']} ({how}){merged}", file=log, flush=True)
 
-        # tasks side by side (or on a cluster's shared nodes) get one thread per pool: --jobs 2 over --jobs 1
-        # measured 0.98x with llvmpipe rendering on both cores in each task, 1.5x without
+        # tasks side by side (or on a cluster's shared nodes) spend the least CPU a run can (run_task's shared):
+        # --jobs 2 over --jobs 1 measured 0.98x with llvmpipe rendering on both cores in each task, 1.53x without
         work = [(str(out), t.run_id, toml_text(t.config), rerun, None, n_jobs != 1) for t in todo]
         if work:
             engine.run(work, on_done)

@@ -71,11 +71,16 @@ def _set_aside(path: pathlib.Path) -> None:
 
 
 def run_task(out: str, run_id: str, config_toml: str, rerun: bool, python: str | None = None,
-             single_threaded: bool = False) -> dict:
-    """Run (or resume, or find complete) the run ``run_id`` in its shard under ``out`` (``single_threaded``: its
-    thread pools one thread each, for tasks that share the cores with other tasks); returns a dict with
+             shared: bool = False) -> dict:
+    """Run (or resume, or find complete) the run ``run_id`` in its shard under ``out``; returns a dict with
     run_id, status (the shard's run status afterwards), returncode (None when nothing had to run), action
-    (fresh, resume or none), wall_s and log (the log file's path)."""
+    (fresh, resume or none), wall_s and log (the log file's path).
+
+    ``shared``: the task shares the cores with other tasks, so it spends as little CPU as it can: its thread pools
+    get one thread each, and the run simulates in the record process itself (``--jobs 0``) rather than in a
+    session worker beside it (a second interpreter, and every stride pickled across). Alone (``shared`` false) the
+    run keeps the layout that finishes it soonest: a worker simulating, llvmpipe rendering on every core, and the
+    record process recording on what they leave."""
     out = pathlib.Path(out)
     shard = shard_dir(out, run_id)
     (out / RUNS).mkdir(parents=True, exist_ok=True)
@@ -91,7 +96,7 @@ def run_task(out: str, run_id: str, config_toml: str, rerun: bool, python: str |
     t0 = time.perf_counter()
     if status in ("complete", "locked"):
         return dict(run_id=run_id, status=status, returncode=None, action="none", wall_s=0.0, log=str(log))
-    cmd = [python or sys.executable, "-m", "biplab.record", "--out", str(shard)]
+    cmd = [python or sys.executable, "-m", "biplab.record", "--out", str(shard)] + (["--jobs", "0"] if shared else [])
     if status is None:
         action = "fresh"
         rrd = out / RUNS / f"{run_id}.rrd"
@@ -104,7 +109,7 @@ def run_task(out: str, run_id: str, config_toml: str, rerun: bool, python: str |
         action = "resume"
         cmd += ["--resume", run_id]
     env = dict(os.environ)
-    if single_threaded:  # llvmpipe renders on every core by default: beside other tasks that only contends
+    if shared:  # llvmpipe renders on every core by default: beside other tasks that only contends
         for var in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):  # the user's settings win
             env.setdefault(var, "1")
     with open(log, "a") as fh:
