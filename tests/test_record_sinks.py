@@ -10,6 +10,7 @@ import pytest
 
 from biplab.record import (
     SCHEMA_VERSION,
+    Checkpoint,
     TABLES,
     DatabaseLockedError,
     DuckDBSink,
@@ -272,3 +273,52 @@ def test_a_version_1_file_is_upgraded_in_place_and_keeps_its_rows(tmp_path):
         assert con.execute("SELECT count(*) FROM steps").fetchall()[0][0] == 3 * 20
     finally:
         con.close()
+
+
+def _strides_with_checkpoints(run_id):
+    """Four strides of two sessions (stride counts 1 and 2), each with its session's checkpoint after it."""
+    out = []
+    for k, (n, stride) in enumerate([(1, 1), (1, 2), (2, 1), (2, 2)]):
+        b = synthetic_episode(run_id, n_strides=n, stride=stride, step0=100 * k, seed=k, with_stride_rows=True)
+        ckpt = Checkpoint(n, "learn", stride, 100 * k + 20, f"state {n}/{stride}".encode())
+        out.append(type(b)(**{**b.__dict__, "checkpoint": ckpt}))
+    return out
+
+
+def test_a_group_of_strides_commits_together_and_equals_one_at_a_time(tmp_path):
+    with DuckDBSink(tmp_path / "one.duckdb") as one:
+        one.start_run(synthetic_run("r"))
+        for b in _strides_with_checkpoints("r"):
+            one.write_episode(b)
+        one.finish_run("r", "complete")
+    episodes_seen = []
+    with DuckDBSink(tmp_path / "group.duckdb", group=3) as db:
+        db.start_run(synthetic_run("r"))
+        for b in _strides_with_checkpoints("r"):
+            db.write_episode(b)
+            episodes_seen.append(_counts(db.connection)["episodes"])
+        assert db.checkpoints("r")[1].stride == 2 and db.checkpoints("r")[2].stride == 1  # the group's newest
+        db.finish_run("r", "complete")  # the fourth stride, alone, before the run's end
+        assert db.checkpoints("r")[2].state == b"state 2/2"
+    assert episodes_seen == [0, 0, 3, 3]
+    con = duckdb.connect()
+    con.execute(f"ATTACH '{tmp_path / 'one.duckdb'}' AS a (READ_ONLY)")
+    con.execute(f"ATTACH '{tmp_path / 'group.duckdb'}' AS b (READ_ONLY)")
+    for name in ("episodes", "steps", "q_values", "gait", "detections", "checkpoints"):
+        cols = ", ".join(c for c in TABLES[name].names if c != "duration_s")
+        for x, y in (("a", "b"), ("b", "a")):
+            q = f"SELECT count(*) FROM (SELECT {cols} FROM {x}.{name} EXCEPT ALL SELECT {cols} FROM {y}.{name})"
+            assert con.execute(q).fetchall()[0][0] == 0, name
+    assert con.execute("SELECT count(*) FROM b.checkpoints").fetchall()[0][0] == 2
+
+
+def test_a_grouped_sink_closed_mid_group_keeps_the_waiting_strides(tmp_path):
+    path = tmp_path / "g.duckdb"
+    db = DuckDBSink(path, group=5)
+    db.start_run(synthetic_run("r"))
+    for b in _strides_with_checkpoints("r")[:2]:
+        db.write_episode(b)
+    db.close()  # as a run that stops without finishing: the strides it handed over are whole and kept
+    assert len(_read(path, "episodes")) == 2 and _read(path, "runs").loc[0, "status"] == "running"
+    with pytest.raises(ValueError, match="group must be at least 1"):
+        DuckDBSink(tmp_path / "bad.duckdb", group=0)

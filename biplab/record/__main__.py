@@ -24,6 +24,9 @@ import uuid
 from biplab import cli
 
 _RUN_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+# --jobs 0 (one process, for runs side by side) commits this many strides a transaction: DuckDB's share of a run's
+# CPU falls about threefold (a crash loses at most these, which --resume redoes)
+ONE_PROCESS_GROUP = 5
 
 
 def _progress(parallel: bool, stream=sys.stderr):
@@ -82,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-rerun", action="store_true", help="DuckDB only: no Rerun recording")
     parser.add_argument("--jobs", type=cli.count, default=1, metavar="N",
                         help="run the sessions in N worker processes while this one records (default 1); 0: in "
-                             "this process, recording on a thread (the least CPU, for runs side by side)")
+                             "this process, each stride recorded after it, committed five at a time (the least "
+                             "CPU, for runs side by side)")
     parser.add_argument("--run-id", default=None, metavar="ID", help="name the run (default: time, seed, random)")
     parser.add_argument("--resume", default=None, metavar="RUN_ID",
                         help="continue an interrupted run from its last recorded stride")
@@ -123,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         parser.error(f"--out {str(out)!r} cannot be created: {exc.strerror or exc}")
     try:
-        db = DuckDBSink(out / "biplab.duckdb")
+        db = DuckDBSink(out / "biplab.duckdb", group=1 if args.jobs else ONE_PROCESS_GROUP)
     except (RecordError, ValueError) as exc:
         parser.error(str(exc))
     resume = None
@@ -151,7 +155,9 @@ def main(argv: list[str] | None = None) -> int:
             from biplab.record.rerun_sink import RerunSink
 
             sinks.insert(0, RerunSink(out))  # Rerun first: the recording holds every stride DuckDB commits
-        sink = BackgroundSink(FanOutSink(*sinks) if len(sinks) > 1 else db)
+        sink = FanOutSink(*sinks) if len(sinks) > 1 else db
+        if args.jobs:  # beside the workers, a writer thread; in one process, each stride written after it is run
+            sink = BackgroundSink(sink)
     except (RecordError, ValueError) as exc:
         db.close()
         parser.error(str(exc))

@@ -132,10 +132,20 @@ def connect_readonly(path: str | os.PathLike) -> duckdb.DuckDBPyConnection:
 
 
 class DuckDBSink(BaseSink):
-    """Writes runs to a DuckDB file, creating the schema when the file is new or empty."""
+    """Writes runs to a DuckDB file, creating the schema when the file is new or empty.
 
-    def __init__(self, path: str | os.PathLike):
+    ``group`` strides commit together, in one transaction (default 1: each stride its own). A transaction costs
+    some milliseconds of CPU whatever it holds (a statement per table, the heartbeat, the commit), so a run that
+    shares the cores with others commits a few strides at a time: a crash then loses the strides not yet committed,
+    which ``--resume`` redoes. The strides still waiting are committed before any other write, by ``finish_run``
+    and by ``close``."""
+
+    def __init__(self, path: str | os.PathLike, group: int = 1):
         super().__init__()
+        if group < 1:
+            raise ValueError(f"group must be at least 1, got {group!r}")
+        self.group = group
+        self._pending: list[EpisodeBatch] = []  # validated strides not yet committed
         self.path = pathlib.Path(path)
         self.upgraded_from: int | None = None  # the schema version the file had, when this sink upgraded it
         _check_file(self.path)
@@ -256,20 +266,44 @@ class DuckDBSink(BaseSink):
                 con.unregister(view)
 
     def write_episode(self, batch: EpisodeBatch) -> None:
-        """Validate, then insert the episode's tables in one transaction (episodes row last)."""
+        """Validate, then insert the stride's tables in one transaction (episodes row last), together with the
+        strides before it that wait for their group (see the class doc)."""
         self._require_running(batch.run_id)
-        tables = batch.tables()
-        self._insert([(n, tables[n]) for n in EPISODE_TABLES if n in tables], batch.run_id)
+        batch.tables()
+        if self._pending and self._pending[0].run_id != batch.run_id:
+            self.commit_pending()
+        self._pending.append(batch)
+        if len(self._pending) >= self.group:
+            self.commit_pending()
+
+    def commit_pending(self) -> None:
+        """Commit the strides waiting for their group, in one transaction: every table's rows of them all, and of
+        each session's checkpoints the newest."""
+        if not self._pending:
+            return
+        batches, run_id = self._pending, self._pending[0].run_id
+        tables = []
+        for name in EPISODE_TABLES:
+            parts = [b.tables()[name] for b in batches if name in b.tables()]
+            if name == "checkpoints":
+                parts = list({t.column("n_strides")[0].as_py(): t for t in parts}.values())
+            if parts:
+                tables.append((name, parts[0] if len(parts) == 1 else pa.concat_tables(parts)))
+        self._pending = []  # a refused group is not tried again: the error names it, and resume redoes it
+        self._insert(tables, run_id)
 
     def write_lookup(self, run_id: str, rows: Rows) -> None:
         """Validate, then insert lookup rows in one transaction."""
         self._require_running(run_id)
+        self.commit_pending()
         self._insert([("lookup", lookup_table(run_id, rows))], run_id)
 
     def finish_run(self, run_id: str, status: str) -> None:
-        """Mark a running run complete, interrupted or failed, with its finish time."""
+        """Mark a running run complete, interrupted or failed, with its finish time (the strides waiting for their
+        group committed first)."""
         check_final_status(status)
         self._require_running(run_id)
+        self.commit_pending()
         now = utc_now()
         self.connection.execute(
             "UPDATE runs SET status = ?, finished_at = ?, heartbeat_at = ? WHERE run_id = ? AND status = 'running'",
@@ -277,9 +311,10 @@ class DuckDBSink(BaseSink):
         self._status[run_id] = status
 
     def close(self) -> None:
-        """Checkpoint and release the file (and its lock); idempotent."""
+        """Commit the strides waiting for their group, checkpoint and release the file (and its lock); idempotent."""
         if self._con is not None:
             try:
+                self.commit_pending()
                 self._con.execute("CHECKPOINT")
             finally:
                 self._con.close()
