@@ -225,5 +225,6 @@ def test_the_bench_runs_both_sweeps_and_prints_the_ratio_and_the_merge_share():
     result = json.loads(r.stdout.strip().splitlines()[-1])
     assert result["runs_per_sweep"] == 1 and result["ratio_jobs2_over_jobs1"] > 0
     assert 0 < result["merge_share_jobs1"] < 1 and 0 < result["merge_share_jobs2"] < 1
-    assert 0 < result["cpu_s_per_run"] and result["ratio_ceiling_2_idle_cores"] == pytest.approx(
-        2 * result["wall_s_per_run_jobs1"] / result["cpu_s_per_run"])
+    assert 0 < result["cpu_s_per_run_jobs1"] and 0 < result["cpu_s_per_run_jobs2"]
+    assert result["ratio_ceiling_2_idle_cores"] == pytest.approx(
+        2 * result["wall_s_per_run_jobs1"] / result["cpu_s_per_run_jobs2"])
