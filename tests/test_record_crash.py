@@ -1,6 +1,7 @@
 """A recording killed with SIGKILL: the database opens, holds whole strides only, and the run reads as interrupted."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -14,12 +15,15 @@ from biplab.record import DuckDBSink
 
 @pytest.mark.parametrize("jobs", ["1", "0"])  # a session worker beside the recording process; all in one (sweeps)
 def test_sigkill_leaves_whole_strides_and_the_next_start_marks_the_run_interrupted(tmp_path, jobs):
-    proc = subprocess.Popen([sys.executable, "-m", "biplab.record", "--strides", "300", "--no-vision", "--seed", "4",
-                             "--out", str(tmp_path), "--jobs", jobs], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    log = tmp_path / "record.log"
+    with open(log, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "biplab.record", "--strides", "300", "--no-vision", "--seed",
+                                 "4", "--out", str(tmp_path), "--jobs", jobs], stdout=subprocess.DEVNULL, stderr=err)
     db = tmp_path / "biplab.duckdb"
-    time.sleep(8.0)  # start-up plus some strides (a 300-stride session lasts far longer than this)
-    assert proc.poll() is None, "the recording ended before it could be killed"
+    deadline = time.time() + 300
+    while time.time() < deadline and max(map(int, re.findall(r"learn\s+(\d+)/300", log.read_text())), default=0) < 8:
+        assert proc.poll() is None, "the recording ended before it could be killed"
+        time.sleep(0.05)  # eight strides shown: at least five committed in either layout, the session far from done
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
 

@@ -41,13 +41,12 @@ def _reward_rows(path, leg, joint):
     return store.reader(index="step", contents=f"/agents/{leg}/{joint}/reward").to_pandas().step.tolist()
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    out = tmp_path_factory.mktemp("resume")
-    log = out / "killed.log"
+def _kill_in_second_session(out, run_id, *args) -> list:
+    """Start a run, SIGKILL it once its second session has begun; return its child processes (waited for)."""
+    log = out / f"{run_id}.log"
     with open(log, "w") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "biplab.record", "--out", str(out), "--run-id", "killed",
-                                 *ARGS], stdout=subprocess.DEVNULL, stderr=err)
+        proc = subprocess.Popen([sys.executable, "-m", "biplab.record", "--out", str(out), "--run-id", run_id,
+                                 *ARGS, *args], stdout=subprocess.DEVNULL, stderr=err)
     deadline = time.time() + 120
     while "4 strides [" not in log.read_text() and time.time() < deadline:  # the second session has begun
         assert proc.poll() is None, "the recording ended before it could be killed"
@@ -59,6 +58,13 @@ def runs(tmp_path_factory):
     deadline = time.time() + 10
     while time.time() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.1)
+    return workers
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("resume")
+    workers = _kill_in_second_session(out, "killed")
     db = out / "biplab.duckdb"
     con = duckdb.connect(str(db), read_only=True)
     after_kill = dict(
@@ -75,7 +81,9 @@ def runs(tmp_path_factory):
     resumed = _record(out, "--resume", "killed", "--jobs", "0")  # killed beside a worker, resumed in one process
     whole = _record(out, "--run-id", "whole", *ARGS)
     jobs = _record(out, "--run-id", "jobs2", "--jobs", "2", *ARGS)
-    return out, after_kill, resumed, whole, jobs
+    _kill_in_second_session(out, "killed0", "--jobs", "0")  # in one process, five strides a commit
+    resumed0 = _record(out, "--resume", "killed0")  # beside a worker
+    return out, after_kill, resumed, whole, jobs, resumed0
 
 
 def test_a_killed_run_keeps_whole_strides_and_a_readable_recording(runs):
@@ -90,7 +98,7 @@ def test_a_killed_run_keeps_whole_strides_and_a_readable_recording(runs):
 
 
 def test_resume_gives_the_tables_of_an_uninterrupted_run(runs):
-    out, _, resumed, whole, _ = runs
+    out, _, resumed, whole, *_ = runs
     assert resumed.returncode == 0, resumed.stderr
     assert whole.returncode == 0, whole.stderr
     con = duckdb.connect(str(out / "biplab.duckdb"), read_only=True)
@@ -107,8 +115,22 @@ def test_resume_gives_the_tables_of_an_uninterrupted_run(runs):
         con.close()
 
 
+def test_a_run_killed_in_one_process_resumes_to_the_tables_of_an_uninterrupted_run(runs):
+    out, *_, resumed0 = runs
+    assert resumed0.returncode == 0, resumed0.stderr
+    con = duckdb.connect(str(out / "biplab.duckdb"), read_only=True)
+    try:
+        for table, drop in TABLES.items():
+            assert _differing_rows(con, table, "killed0", "whole", drop) == 0, table
+        db = [s for (s,) in con.execute("SELECT step FROM steps WHERE run_id = 'killed0' AND leg = 'right' AND "
+                                        "joint = 'knee' ORDER BY step").fetchall()]
+    finally:
+        con.close()
+    assert _reward_rows(out / "runs" / "killed0.rrd", "right", "knee") == db  # strides recorded, not committed: gone
+
+
 def test_jobs_2_gives_the_tables_of_jobs_1(runs):
-    out, *_, jobs = runs
+    out, *_, jobs, _ = runs
     assert jobs.returncode == 0, jobs.stderr
     con = duckdb.connect(str(out / "biplab.duckdb"), read_only=True)
     try:
