@@ -24,6 +24,9 @@ import uuid
 from biplab import cli
 
 _RUN_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+# --jobs 0 (one process, for runs side by side) commits this many strides a transaction: DuckDB's share of a run's
+# CPU falls about threefold (a crash loses at most these, which --resume redoes)
+ONE_PROCESS_GROUP = 5
 
 
 def _progress(parallel: bool, stream=sys.stderr):
@@ -81,8 +84,10 @@ def _parser() -> cli.ArgumentParser:
     parser.add_argument("--out", default="data", metavar="DIR", help="output directory (default: data/)")
     parser.add_argument("--no-vision", action="store_true", help="walk to the target's true position")
     parser.add_argument("--no-rerun", action="store_true", help="DuckDB only: no Rerun recording")
-    parser.add_argument("--jobs", type=cli.positive_int, default=1, metavar="N",
-                        help="run the sessions in N worker processes while this one records (default 1)")
+    parser.add_argument("--jobs", type=cli.count, default=1, metavar="N",
+                        help="run the sessions in N worker processes while this one records (default 1); 0: in "
+                             "this process, each stride recorded after it, committed five at a time (the least "
+                             "CPU, for runs side by side)")
     parser.add_argument("--run-id", default=None, metavar="ID", help="name the run (default: time, seed, random)")
     parser.add_argument("--resume", default=None, metavar="RUN_ID",
                         help="continue an interrupted run from its last recorded stride")
@@ -157,7 +162,7 @@ def _open(parser, args, config):
     except OSError as exc:
         parser.error(f"--out {str(out)!r} cannot be created: {exc.strerror or exc}")
     try:
-        db = DuckDBSink(out / "biplab.duckdb")
+        db = DuckDBSink(out / "biplab.duckdb", group=1 if args.jobs else ONE_PROCESS_GROUP)
     except (RecordError, ValueError) as exc:
         parser.error(str(exc))
     try:
@@ -172,7 +177,9 @@ def _open(parser, args, config):
             from biplab.record.rerun_sink import RerunSink
 
             sinks.insert(0, RerunSink(out))  # Rerun first: the recording holds every stride DuckDB commits
-        sink = BackgroundSink(FanOutSink(*sinks) if len(sinks) > 1 else db)
+        sink = FanOutSink(*sinks) if len(sinks) > 1 else db
+        if args.jobs:  # beside the workers, a writer thread; in one process, each stride written after it is run
+            sink = BackgroundSink(sink)
     except (RecordError, ValueError) as exc:
         db.close()
         parser.error(str(exc))
