@@ -68,10 +68,16 @@ class Design:
     thigh_radius_m: float = 0.045
     shank_radius_m: float = 0.04
     sole_timeconst_s: float = 0.005  # the soles' contact stiffness (MuJoCo solref time constant): a rubber pad
+    # The feet's mounting: each sole turned away from the mid-plane (toes out; negative: in) by this much about the
+    # ankle's vertical axis, relative to the ankle pitch axis (degrees). 0 puts the sole's long axis square to the
+    # ankle pitch axis, as the 12-DOF walker is tuned on; see gait_toeout for the 10-DOF body's use of it.
+    foot_mount_yaw_deg: float = 0.0
 
     def __post_init__(self) -> None:
+        if not -45.0 <= self.foot_mount_yaw_deg <= 45.0:
+            raise ValueError(f"body.foot_mount_yaw_deg must lie in [-45, 45], got {self.foot_mount_yaw_deg!r}")
         for field in dataclasses.fields(self):
-            if not getattr(self, field.name) > 0:
+            if field.name != "foot_mount_yaw_deg" and not getattr(self, field.name) > 0:
                 raise ValueError(f"body.{field.name} must be positive, got {getattr(self, field.name)!r}")
         if not self.thigh_radius_m < self.hip_offset_m < TORSO_WIDTH / 2:
             raise ValueError(f"body.hip_offset_m must lie between the thigh radius and half the torso width "

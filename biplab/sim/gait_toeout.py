@@ -15,6 +15,7 @@ targets only; nothing writes joint positions.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco as mj
@@ -86,6 +87,8 @@ class WholeBodyIK:
 
     def solve(self, qpos: np.ndarray, feet: dict, com_xy: np.ndarray | None, pelvis_z: float, pelvis_yaw: float,
               pelvis_pitch: float, nominal: np.ndarray | None = None, iterations: int = 30,
+              swing: dict | None = None, w_swing: float = 50.0, w_swing_tilt: float = 0.3,
+              com_hard: bool = False,
               w_com: float = 20.0, w_height: float = 5.0, w_orient: float = 1.0,
               w_posture: float = 1e-3, damping: float = 1e-4) -> np.ndarray:
         """Return the qpos that best meets the tasks, starting from ``qpos``.
@@ -107,12 +110,23 @@ class WholeBodyIK:
                 hard_res += [np.asarray(pos) - d.site_xpos[sid],
                              orientation_error(d.site_xmat[sid].reshape(3, 3), rot_z(yaw))]
             rows, res, wts = [], [], []
+            for leg, (pos, yaw) in (swing or {}).items():  # the swing foot: a soft pose task
+                sid = self.sole[leg]
+                mj.mj_jacSite(m, d, self._jp, self._jr, sid)
+                rows += [self._jp.copy(), self._jr.copy()]
+                res += [np.asarray(pos) - d.site_xpos[sid],
+                        orientation_error(d.site_xmat[sid].reshape(3, 3), rot_z(yaw))]
+                wts += [np.full(3, w_swing), np.full(3, w_swing * w_swing_tilt)]
             if com_xy is not None:
                 jc = np.zeros((3, nv))
                 mj.mj_jacSubtreeCom(m, d, jc, self.torso)
-                rows.append(jc[:2])
-                res.append(np.asarray(com_xy) - d.subtree_com[self.torso, :2])
-                wts.append(np.full(2, w_com))
+                if com_hard:
+                    hard_rows.append(jc[:2])
+                    hard_res.append(np.asarray(com_xy) - d.subtree_com[self.torso, :2])
+                else:
+                    rows.append(jc[:2])
+                    res.append(np.asarray(com_xy) - d.subtree_com[self.torso, :2])
+                    wts.append(np.full(2, w_com))
             mj.mj_jacBody(m, d, self._jp, self._jr, self.torso)
             rows.append(self._jp[2:3].copy())
             res.append(np.array([pelvis_z - d.xpos[self.torso, 2]]))
@@ -216,178 +230,311 @@ class SagCompensation:
         return self.torques(qpos, share) / self.kp
 
 
-# --- a scripted trial on the raw model: double-support transfer onto the front sole, lift-off, single support ------
+# --- the quasi-static toe-out step --------------------------------------------------------------------------------
 
 FALL_HEIGHT = 0.55  # m, as the task's
 
 
-def stance_feet(psi_deg: float, step_m: float, width_m: float, front: str = "left") -> dict:
-    """Return leg -> (sole centre xyz, yaw) of a walking stance: ``front`` ahead by ``step_m``, the sole centres
-    ``width_m`` apart sideways, each foot toed out by ``psi_deg`` (heading +x, mid-point at the origin)."""
-    psi = math.radians(psi_deg)
+@dataclasses.dataclass(frozen=True)
+class ToeOutGait:
+    """The quasi-static toe-out gait's parameters (metres, seconds, degrees)."""
+
+    toe_out_deg: float = 40.0  # each planted foot's yaw away from the heading (hip yaw)
+    step_m: float = 0.10  # the front foot's lead over the rear one in double support
+    width_m: float = 0.16  # sole centres apart sideways in double support
+    pitch_deg: float = -15.0  # the torso's forward pitch (negative: leaned back, which lets the pelvis roll)
+    height_m: float = 0.745  # pelvis (torso origin) height
+    lift_m: float = 0.04  # swing foot clearance
+    pass_out_m: float = 0.08  # the swing foot's outward detour while it passes the stance foot's heel
+    press_m: float = 0.001  # the landing foot is put this far into the (compliant) floor, so that it bears load
+    plant_landing: bool = False  # the second half of the landing places the foot exactly (else softly)
+    swing_tilt_weight: float = 0.3  # the swing sole's orientation weight relative to its position's
+    centre_share: float = 0.0  # single support moves the CoM this share of the way to the stance sole's centre
+    shift_s: float = 2.0  # double support: the CoM onto the stance sole
+    unload_s: float = 1.0  # the load moved wholly onto the stance leg (the servo targets follow)
+    lift_s: float = 1.0
+    swing_s: float = 2.0
+    land_s: float = 1.0
+    key_dt: float = 0.05  # whole-body poses are solved this often and interpolated in between
+    compensate: bool = True  # sag compensation of the servo targets
+
+
+def _smooth(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+class ToeOutPlanner:
+    """Plans the toe-out gait as whole-body key poses with the load share of each foot."""
+
+    def __init__(self, model: mj.MjModel, gait: ToeOutGait) -> None:
+        self.m, self.gait = model, gait
+        self.ik = WholeBodyIK(model, margin_deg=0.0)
+        self.sag = SagCompensation(model, self.ik)
+
+    def stance(self, x: float, heading_y: float = 0.0, front: str = "left") -> dict:
+        """Return the double-support footholds (leg -> (sole centre, yaw)) with ``front`` ahead, centred on x."""
+        g = self.gait
+        psi = math.radians(g.toe_out_deg)
+        out = {}
+        for leg in body.LEGS:
+            side = 1.0 if leg == "left" else -1.0
+            ahead = 0.5 if leg == front else -0.5
+            out[leg] = (np.array([x + ahead * g.step_m, heading_y + side * g.width_m / 2, 0.0]), side * psi)
+        return out
+
+    def initial(self, feet: dict) -> np.ndarray:
+        """Return a double-support pose on ``feet``: the start pose with the hip yaws toed out, solved by the IK."""
+        g, ik = self.gait, self.ik
+        q = np.zeros(self.m.nq)
+        q[3] = 1.0
+        pose = body.start_pose("10dof")
+        pose["left_hip_yaw"], pose["right_hip_yaw"] = g.toe_out_deg, -g.toe_out_deg
+        q[ik.qadr] = np.radians([pose[name] for name in body.joint_names("10dof")])
+        q[2] = 0.84
+        q[0:2] = 0.5 * (feet["left"][0][:2] + feet["right"][0][:2])
+        self.nominal = q[ik.qadr].copy()
+        mid = (feet["left"][0] + feet["right"][0]) / 2
+        for _ in range(4):
+            q = self._solve(q, feet, mid[:2], iterations=20)
+        return q
+
+    def _solve(self, q, feet, com_xy, iterations=8, height=None, swing=None, nominal=None, w_posture=1e-3):
+        g = self.gait
+        return self.ik.solve(q, feet, com_xy, g.height_m if height is None else height, 0.0,
+                             math.radians(g.pitch_deg), nominal=self.nominal if nominal is None else nominal,
+                             iterations=iterations, swing=swing, com_hard=swing is not None,
+                             w_height=5.0 if swing is None else 100.0, w_posture=w_posture,
+                             w_swing_tilt=g.swing_tilt_weight)
+
+    def step(self, q: np.ndarray, feet: dict, swing: str, landing: tuple) -> tuple[list, dict]:
+        """Return the key poses [(qpos, share)] of one step and the footholds after it.
+
+        Double support: the CoM toward the stance sole's centre (as far as the flat feet allow), then the load onto
+        the stance leg; single support: the swing foot up, forward with an outward detour and turned parallel to
+        the heading while it passes the stance heel, turned out again and put down at ``landing``.
+        """
+        g, ik = self.gait, self.ik
+        stance = "left" if swing == "right" else "right"
+        n = lambda seconds: max(1, int(round(seconds / g.key_dt)))
+        keys = []
+        s_pos, r_pos = feet[stance][0], feet[swing][0]
+        # The posture the shift is drawn toward: solved afresh from the nominal stance for these feet with the CoM
+        # over the stance sole (the pose a step ends in is another, poorer, local optimum of the same tasks).
+        ref = self._solve(self.initial(feet), feet, s_pos[:2], iterations=40)[self.ik.qadr].copy()
+        ik.set(q)
+        c0 = ik.com()[:2].copy()
+        span = s_pos[:2] - r_pos[:2]
+        h0 = float(ik.d.xpos[ik.torso, 2])
+        for i in range(1, n(g.shift_s) + 1):
+            b = _smooth(i / n(g.shift_s))
+            q = self._solve(q, feet, c0 + (s_pos[:2] - c0) * b, nominal=ref, w_posture=0.02 * b,
+                            height=h0 + (g.height_m - h0) * b)
+            along = float(np.clip((ik.com()[:2] - r_pos[:2]) @ span / (span @ span), 0.0, 1.0))
+            keys.append((q.copy(), {stance: along, swing: 1.0 - along}))
+        self.margin_at_lift = ik.sole_margin(stance)
+        com_lift = ik.com()[:2].copy()
+        height = float(ik.d.xpos[ik.torso, 2])  # single support keeps the height double support reached
+        last = keys[-1][1][stance]
+        for i in range(1, n(g.unload_s) + 1):
+            a = last + (1.0 - last) * _smooth(i / n(g.unload_s))
+            keys.append((q.copy(), {stance: a, swing: 1.0 - a}))
+        start_pos, start_yaw = feet[swing]
+        end_pos, end_yaw = landing
+        side = 1.0 if swing == "left" else -1.0
+        new_feet = dict(feet)
+        new_feet[swing] = (np.asarray(end_pos, float), end_yaw)
+        # Where the step must end: a double-support pose on the new footholds with the CoM still as far over the
+        # stance sole as flat feet allow (the landing foot must be reachable from single support, and the next
+        # shift starts from there); single support moves the CoM and the posture toward it.
+        land_ref = self._solve(self.initial(new_feet), new_feet, s_pos[:2], iterations=40)
+        ik.set(land_ref)
+        com_land = ik.com()[:2].copy()
+        self.margin_at_land = ik.sole_margin(stance)
+        land_joints = land_ref[ik.qadr].copy()
+        for i in range(1, n(g.lift_s) + 1):
+            up = {stance: feet[stance], swing: (start_pos + np.array([0.0, 0.0, g.lift_m * _smooth(i / n(g.lift_s))]),
+                                                start_yaw)}
+            q = self._solve(q, {stance: feet[stance]}, com_lift, height=height, swing={swing: up[swing]})
+            keys.append((q.copy(), {stance: 1.0}))
+        for i in range(1, n(g.swing_s) + 1):
+            # Out over the first quarter, past the stance foot's heel (the swing leg keeps its toe-out: turned
+            # parallel to the heading it would need hip adduction under the rolled pelvis), then in and down.
+            s = i / n(g.swing_s)
+            out = _smooth(4 * s) if s < 0.5 else _smooth(4 * (1 - s))
+            pos = start_pos + (end_pos - start_pos) * _smooth((s - 0.15) / 0.7)
+            pos = pos + np.array([0.0, side * g.pass_out_m * out, g.lift_m])
+            yaw = start_yaw + (end_yaw - start_yaw) * _smooth(s)
+            b = _smooth(s)
+            q = self._solve(q, {stance: feet[stance]}, com_lift + (com_land - com_lift) * b,
+                            height=height + (float(land_ref[2]) - height) * b, swing={swing: (pos, yaw)},
+                            nominal=land_joints, w_posture=1e-3 + 0.02 * b)
+            keys.append((q.copy(), {stance: 1.0}))
+        for i in range(1, n(g.land_s) + 1):
+            b = _smooth(i / n(g.land_s))
+            z = g.lift_m * (1.0 - b) - g.press_m * b
+            down = (end_pos + np.array([0.0, 0.0, z]), end_yaw)
+            q = self._solve(q, {stance: feet[stance]}, com_land, height=float(land_ref[2]), swing={swing: down},
+                            nominal=land_joints, w_posture=0.02)
+            keys.append((q.copy(), {stance: 1.0}))
+        return keys, new_feet
+    def phase_of(self, key: int) -> str:
+        """Return the phase name of a step's key index."""
+        g = self.gait
+        for name, seconds in (("shift", g.shift_s), ("unload", g.unload_s), ("lift", g.lift_s), ("swing", g.swing_s),
+                              ("land", g.land_s)):
+            key -= max(1, int(round(seconds / g.key_dt)))
+            if key < 0:
+                return name
+        return "land"
+
+    def targets(self, keys: list) -> np.ndarray:
+        """Return the servo targets (rad, joint order) of key poses: the pose plus the sag compensation."""
+        qa = self.ik.qadr
+        return np.array([k[qa] + (self.sag.offsets(k, share) if self.gait.compensate else 0.0) for k, share in keys])
+
+
+def measured_feet(model: mj.MjModel, data: mj.MjData, ik: WholeBodyIK) -> dict:
+    """Return leg -> (sole centre on the floor, yaw) of the feet as they are in ``data``."""
     out = {}
     for leg in body.LEGS:
-        side = 1.0 if leg == "left" else -1.0
-        ahead = 0.5 if leg == front else -0.5
-        out[leg] = (np.array([ahead * step_m, side * width_m / 2, 0.0]), side * psi)
+        sid = ik.sole[leg]
+        pos, rot = data.site_xpos[sid].copy(), data.site_xmat[sid].reshape(3, 3)
+        pos[2] = 0.0
+        out[leg] = (pos, math.atan2(rot[1, 0], rot[0, 0]))
     return out
 
 
-def initial_qpos(model: mj.MjModel, ik: WholeBodyIK, feet: dict, pitch_deg: float, height_m: float,
-                 toe_out_deg: float) -> np.ndarray:
-    """Return a double-support pose on ``feet`` (the start pose with hip yaws toed out, then solved by the IK)."""
-    q = np.zeros(model.nq)
-    q[3] = 1.0
-    pose = body.start_pose("10dof")
-    pose["left_hip_yaw"], pose["right_hip_yaw"] = toe_out_deg, -toe_out_deg
-    q[ik.qadr] = np.radians([pose[name] for name in body.joint_names("10dof")])
-    q[2] = 0.84
-    nominal = q[ik.qadr].copy()
-    mid = (feet["left"][0] + feet["right"][0]) / 2
-    for _ in range(4):
-        q = ik.solve(q, feet, mid[:2], height_m, 0.0, math.radians(pitch_deg), nominal=nominal, iterations=20)
-    return q
+def smooth_targets(keys: np.ndarray, per_key: int, window: int = 9) -> np.ndarray:
+    """Return per-tick servo targets from key targets (K, J): linear in between, then a centred moving average of
+    ``window`` ticks (the ends held), so that the references have no velocity jumps at the keys."""
+    n = (len(keys) - 1) * per_key
+    t = np.arange(1, n + 1) / per_key
+    j = np.minimum(t.astype(int), len(keys) - 2)
+    a = (t - j)[:, None]
+    lin = (1 - a) * keys[j] + a * keys[j + 1]
+    half = window // 2
+    padded = np.vstack([np.repeat(keys[:1], half + 1, axis=0), lin, np.repeat(lin[-1:], half, axis=0)])
+    csum = np.cumsum(padded, axis=0)
+    out = (csum[window:] - csum[:-window]) / window
+    return out[:n]
 
 
-def transfer_trial(psi_deg: float = 40.0, step_m: float = 0.10, width_m: float = 0.16, pitch_deg: float = -10.0,
-                   height_m: float = 0.80, compensate: bool = True, gain_scale: float = 1.0, lift_m: float = 0.03,
-                   shift_s: float = 2.0, hold_s: float = 2.0, design: body.Design | None = None,
-                   unload_s: float = 0.5, lift_s: float = 1.0, trace: bool = False) -> dict:
-    """Shift the CoM onto the front sole in double support, lift the rear foot and stand on one leg.
+def _planned_margin(ik, qpos, leg):
+    ik.set(qpos)
+    return ik.sole_margin(leg)
 
-    Returns the planned and measured CoM margins over the front sole, whether it fell, the sole tilt, and the
-    share of control ticks whose cart-table ZMP (eq. 3) lies inside the contact hull.
+
+def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, gain_scale: float = 1.0,
+               design: body.Design | None = None, trace: bool = False, measured: bool = True) -> dict:
+    """Walk ``steps`` quasi-static toe-out steps straight ahead on the raw model and measure them.
+
+    Starts in the gait's double-support stance (left foot ahead), at rest; the seed perturbs the initial joint
+    angles (0.3 deg) and each landing (5 mm). Returns falls (0 or 1: a fall ends the trial), the steps made, the
+    share of 10 ms ticks whose cart-table ZMP (eq. 3) lies inside the contact hull, and the CoM margins.
     """
     from biplab.sim import walk_to_object, zmp
 
-    spec = walk_to_object.build_spec("10dof", design)
-    model = spec.compile()
+    gait = gait or ToeOutGait()
+    rng = np.random.default_rng(seed)
+    model = walk_to_object.build_spec("10dof", design).compile()
     model.actuator_gainprm[:, 0] *= gain_scale
     model.actuator_biasprm[:, 1:3] *= gain_scale
     model.actuator_forcerange[:] *= gain_scale
-    ik = WholeBodyIK(model, margin_deg=0.0)
-    sag = SagCompensation(model, ik)
-    feet = stance_feet(psi_deg, step_m, width_m, "left")
-    q = initial_qpos(model, ik, feet, pitch_deg, height_m, psi_deg)
-    nominal = q[ik.qadr].copy()
-    front, rear = feet["left"][0], feet["right"][0]
-    # The plan: whole-body poses every 50 ms (the shift, the unloading, the lift, the hold), linearly interpolated.
-    dt_key = 0.05
-    keys, shares = [q.copy()], [{"left": 0.5, "right": 0.5}]
-    n_shift = int(shift_s / dt_key)
-    ik.set(q)
-    c_start = ik.com()[:2].copy()
-    for i in range(1, n_shift + 1):
-        s = i / n_shift
-        s = s * s * (3 - 2 * s)
-        target = c_start + (front[:2] - c_start) * s
-        q = ik.solve(q, feet, target, height_m, 0.0, math.radians(pitch_deg), nominal=nominal, iterations=8)
-        along = (ik.com()[:2] - rear[:2]) @ (front[:2] - rear[:2]) / np.sum((front[:2] - rear[:2]) ** 2)
-        keys.append(q.copy())
-        shares.append({"left": float(np.clip(along, 0, 1)), "right": float(np.clip(1 - along, 0, 1))})
-    planned_margin = ik.sole_margin("left")
-    com_hold = ik.com()[:2].copy()
-    last = shares[-1]["left"]
-    n_unload = int(unload_s / dt_key)
-    for i in range(1, n_unload + 1):  # unload the rear foot entirely before it lifts
-        s = i / n_unload
-        s = s * s * (3 - 2 * s)
-        keys.append(q.copy())
-        shares.append({"left": last + (1.0 - last) * s, "right": (1.0 - last) * (1 - s)})
-    n_lift = int(lift_s / dt_key)
-    for i in range(1, n_lift + 1):
-        s = i / n_lift
-        s = s * s * (3 - 2 * s)
-        lifted = {"left": feet["left"], "right": (rear + np.array([0.0, 0.0, lift_m * s]), feet["right"][1])}
-        q = ik.solve(q, lifted, com_hold, height_m, 0.0, math.radians(pitch_deg), nominal=nominal, iterations=8)
-        keys.append(q.copy())
-        shares.append({"left": 1.0, "right": 0.0})
-    for i in range(int(hold_s / dt_key)):
-        keys.append(q.copy())
-        shares.append({"left": 1.0, "right": 0.0})
-    keys = np.array(keys)
-    offsets = np.array([sag.offsets(k, sh) if compensate else np.zeros(10) for k, sh in zip(keys, shares)])
-    targets = keys[:, ik.qadr] + offsets
-    lo, hi = model.jnt_range[ik.hinges, 0], model.jnt_range[ik.hinges, 1]
-
+    planner = ToeOutPlanner(model, gait)
+    feet = planner.stance(0.0)
+    q = planner.initial(feet)
+    lo, hi = model.jnt_range[planner.ik.hinges, 0], model.jnt_range[planner.ik.hinges, 1]
     data = mj.MjData(model)
-    data.qpos[:] = keys[0]
-    data.ctrl[:] = np.clip(targets[0], lo, hi)
+    data.qpos[:] = q
+    data.qpos[planner.ik.qadr] += np.radians(rng.normal(0.0, 0.3, 10))
+    data.qpos[2] += 0.001
+    data.ctrl[:] = np.clip(planner.targets([(q, {"left": 0.5, "right": 0.5})])[0], lo, hi)
     mj.mj_forward(model, data)
-    torso = model.body("torso").id
-    floor = model.geom("floor").id
+    torso, floor = model.body("torso").id, model.geom("floor").id
     feet_geoms = {model.geom("left_foot").id, model.geom("right_foot").id}
     control_dt, sub = 0.01, 10
-    n_ticks = int((len(keys) - 1) * dt_key / control_dt) + 50
-    inside = ticks = 0
+    inside = ticks = made = 0
     fell = False
-    prev_vel = None
+    prev_vel, prev_target = None, data.ctrl.copy()
     margins = []
-    for k in range(n_ticks):
-        t = k * control_dt
-        s = min(t / dt_key, len(keys) - 1.0)
-        j = min(int(s), len(keys) - 2)
-        a = s - j
-        data.ctrl[:] = np.clip((1 - a) * targets[j] + a * targets[j + 1], lo, hi)
-        mj.mj_step(model, data, sub)
-        mj.mj_subtreeVel(model, data)
-        com = data.subtree_com[torso].copy()
-        vel = data.subtree_linvel[torso].copy()
-        if prev_vel is not None:
-            p = zmp.cart_table_zmp(com, (vel - prev_vel) / control_dt)
-            pts = []
-            f6 = np.zeros(6)
-            for i in range(data.ncon):
-                c = data.contact[i]
-                if {c.geom1, c.geom2} & {floor} and {c.geom1, c.geom2} & feet_geoms:
-                    mj.mj_contactForce(model, data, i, f6)
-                    if f6[0] > 0:
-                        pts.append(c.pos[:2].copy())
-            hull = zmp.convex_hull(np.array(pts)) if pts else np.zeros((0, 2))
-            ok = len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0.0
-            inside += ok
-            if trace and not ok:
-                print(f"  out t={t:.2f} hull {len(hull)} margin "
-                      f"{zmp.signed_margin(p, hull) * 1000 if len(hull) >= 3 else float('nan'):+.1f} mm "
-                      f"acc {np.round((vel - prev_vel) / control_dt, 2)}")
-            ticks += 1
-        prev_vel = vel
-        ik.d.qpos[:] = data.qpos
-        mj.mj_kinematics(model, ik.d)
-        mj.mj_comPos(model, ik.d)
-        margins.append(ik.sole_margin("left"))
-        if trace and k % 25 == 0:
-            print(f"t={t:.2f} margin {margins[-1]*1000:+.1f} planned-key-margin "
-                  f"{_key_margin(ik, keys[j]) * 1000:+.1f} z {data.xpos[torso, 2]:.3f} rear-foot "
-                  f"{np.min(_box_corners_z(model, data, 'right_foot'))*1000:.0f} mm, err(deg) "
-                  f"{np.round(np.degrees(data.qpos[ik.qadr] - keys[j][ik.qadr]), 1)}")
-        if data.xpos[torso, 2] < FALL_HEIGHT:
-            fell = True
-            break
-        for i in range(data.ncon):
-            c = data.contact[i]
-            if floor in (c.geom1, c.geom2) and not ({c.geom1, c.geom2} & feet_geoms):
-                fell = True
+    swing = "right"
+    last_zmp = (0, float("nan"), np.zeros(3))
+    outside = {}
+    fall_at = None
+    land_margins = []
+    for step in range(steps):
+        stance = "left" if swing == "right" else "right"
+        end = np.array([feet[stance][0][0] + gait.step_m, (1.0 if swing == "left" else -1.0) * gait.width_m / 2,
+                        0.0])
+        end[:2] += rng.normal(0.0, 0.005, 2)
+        landing = (end, (1.0 if swing == "left" else -1.0) * math.radians(gait.toe_out_deg))
+        keys, feet_next = planner.step(q, feet, swing, landing)
+        q = keys[-1][0]
+        targets = np.vstack([prev_target, planner.targets(keys)])
+        per_key = int(round(gait.key_dt / control_dt))
+        ticks_ref = smooth_targets(targets, per_key)
+        for k in range(len(ticks_ref)):
+            j = min(k // per_key, len(keys) - 1)
+            data.ctrl[:] = np.clip(ticks_ref[k], lo, hi)
+            mj.mj_step(model, data, sub)
+            mj.mj_subtreeVel(model, data)
+            vel = data.subtree_linvel[torso].copy()
+            if prev_vel is not None:
+                p = zmp.cart_table_zmp(data.subtree_com[torso], (vel - prev_vel) / control_dt)
+                pts = []
+                f6 = np.zeros(6)
+                for i in range(data.ncon):
+                    c = data.contact[i]
+                    if floor in (c.geom1, c.geom2) and {c.geom1, c.geom2} & feet_geoms:
+                        mj.mj_contactForce(model, data, i, f6)
+                        if f6[0] > 0:
+                            pts.append(c.pos[:2].copy())
+                hull = zmp.convex_hull(np.array(pts)) if pts else np.zeros((0, 2))
+                ok = len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0.0
+                inside += ok
+                ticks += 1
+                if trace and not ok and step == 1:
+                    per = {}
+                    for i in range(data.ncon):
+                        c = data.contact[i]
+                        if floor in (c.geom1, c.geom2):
+                            mj.mj_contactForce(model, data, i, f6)
+                            nm = model.geom(c.geom1 if c.geom2 == floor else c.geom2).name
+                            per.setdefault(nm, []).append(round(f6[0]))
+                    print(f"  t={data.time:.2f} {planner.phase_of(min(k // per_key, len(keys) - 1))} {per} "
+                          f"zmp margin {zmp.signed_margin(p, hull) * 1000 if len(hull) >= 3 else float('nan'):+.0f}")
+                if not ok:
+                    phase = planner.phase_of(min(k // per_key, len(keys) - 1))
+                    outside[(phase, min(len(hull), 3))] = outside.get((phase, min(len(hull), 3)), 0) + 1
+                last_zmp = (len(hull), zmp.signed_margin(p, hull) if len(hull) >= 3 else float("nan"),
+                            (vel - prev_vel) / control_dt)
+            prev_vel = vel
+            fell = data.xpos[torso, 2] < FALL_HEIGHT or any(
+                floor in (data.contact[i].geom1, data.contact[i].geom2)
+                and not ({data.contact[i].geom1, data.contact[i].geom2} & feet_geoms) for i in range(data.ncon))
+            if trace and k % 25 == 0:
+                planner.ik.set(data.qpos)
+                cols = [(model.geom(data.contact[i].geom1).name, model.geom(data.contact[i].geom2).name)
+                        for i in range(data.ncon) if floor not in (data.contact[i].geom1, data.contact[i].geom2)]
+                print(f"step {step} t={data.time:.2f} z {data.xpos[torso, 2]:.3f} x {data.xpos[torso, 0]:.3f} "
+                      f"inside {inside}/{ticks} margin {planner.ik.sole_margin(stance) * 1000:+.1f} "
+                      f"planned {_planned_margin(planner.ik, keys[min(j, len(keys) - 1)][0], stance) * 1000:+.1f} "
+                      f"{cols[:1]} zmp {last_zmp[0]} {last_zmp[1] * 1000:+.0f} acc {np.round(last_zmp[2], 2)}")
+            if fell:
+                break
         if fell:
+            fall_at = f"step {step} {planner.phase_of(min(k // per_key, len(keys) - 1))} t={data.time:.2f}"
             break
-    rear_z = float(np.min(_box_corners_z(model, data, "right_foot")))
-    tilt = math.degrees(math.acos(min(1.0, data.site_xmat[ik.sole["left"]][8])))
-    return {"planned_margin_mm": planned_margin * 1000, "fell": fell, "t_end_s": k * control_dt,
-            "final_margin_mm": margins[-1] * 1000, "min_margin_mm": min(margins) * 1000,
-            "rear_foot_up_mm": rear_z * 1000, "front_sole_tilt_deg": tilt, "zmp_inside_ratio": inside / max(ticks, 1)}
-
-
-def _key_margin(ik, qpos):
-    saved = ik.d.qpos.copy()
-    ik.set(qpos)
-    out = ik.sole_margin("left")
-    ik.set(saved)
-    return out
-
-
-def _box_corners_z(model, data, geom: str) -> np.ndarray:
-    gid = model.geom(geom).id
-    rot = data.geom_xmat[gid].reshape(3, 3)
-    size = model.geom_size[gid]
-    corners = np.array([[sx, sy, -1.0] for sx in (-1, 1) for sy in (-1, 1)]) * size
-    return data.geom_xpos[gid][2] + corners @ rot[2]
+        prev_target = targets[-1]
+        feet_next = measured_feet(model, data, planner.ik) if measured else feet_next
+        margins.append(planner.margin_at_lift)
+        land_margins.append(planner.margin_at_land)
+        feet = feet_next
+        swing = stance
+        made += 1
+    return {"steps": made, "falls": int(fell), "zmp_inside_ratio": inside / max(ticks, 1),
+            "distance_m": float(data.xpos[torso, 0]), "sim_s": float(data.time),
+            "planned_margin_at_lift_mm": [round(m * 1000, 1) for m in margins],
+            "planned_margin_at_land_mm": [round(m * 1000, 1) for m in land_margins], "fall": fall_at,
+            "zmp_outside_ticks": {f"{k[0]}_hull{k[1]}": v for k, v in sorted(outside.items())}}

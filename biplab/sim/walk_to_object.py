@@ -57,6 +57,14 @@ def build_spec(variant: str = "10dof", design: body.Design | None = None) -> mj.
                 geom.solref = [design.sole_timeconst_s, 1.0]
             if radius is not None:
                 geom.size[0] = radius
+        if design.foot_mount_yaw_deg:  # the sole frame: the 10-deg toes-up mount, then the sole turned out
+            frame = spec.frame(f"{leg}_sole_frame")
+            mount, turn, quat = np.zeros(4), np.zeros(4), np.zeros(4)
+            mj.mju_axisAngle2Quat(mount, np.array([0.0, -1.0, 0.0]), math.radians(body.FOOT_MOUNT_DEG))
+            mj.mju_axisAngle2Quat(turn, np.array([0.0, 0.0, 1.0]), math.radians(side * design.foot_mount_yaw_deg))
+            mj.mju_mulQuat(quat, mount, turn)
+            frame.alt.type = mj.mjtOrientation.mjORIENTATION_QUAT
+            frame.quat = quat
     spec.geom("torso").mass = design.torso_kg
     if variant == "12dof":
         lo, hi = body.ANKLE_ROLL_RANGE
