@@ -151,7 +151,7 @@ class WholeBodyIK:
             free = np.ones(nv, bool)
             # The planted feet are equality constraints (KKT system); the rest is weighted least squares. Active
             # set: a joint at a bound whose step would push it further out is frozen and the step solved again.
-            for _ in range(4):
+            for _ in range(len(self.hinges)):
                 dq = np.zeros(nv)
                 idx = np.flatnonzero(free)
                 k = len(b)
@@ -168,9 +168,11 @@ class WholeBodyIK:
                     break
                 free[self.vadr[out]] = False
             step = dq[self.vadr]  # keep a step inside the ranges by scaling it (the base moves with it)
-            room = np.where(step > 0, (self.hi - joints) / np.maximum(step, 1e-12),
-                            np.where(step < 0, (self.lo - joints) / np.minimum(step, -1e-12), np.inf))
-            dq *= min(1.0, max(0.0, float(np.min(room)))) if np.min(room) < 1.0 else 1.0
+            room = np.where(step > 1e-12, (self.hi - joints) / np.maximum(step, 1e-12),
+                            np.where(step < -1e-12, (self.lo - joints) / np.minimum(step, -1e-12), np.inf))
+            scale = float(np.min(room))
+            if scale < 1.0:
+                dq *= max(scale, 0.0)
             mj.mj_integratePos(m, q, dq, 1.0)
             q[self.qadr] = np.clip(q[self.qadr], self.lo, self.hi)
         self.set(q)
@@ -206,6 +208,10 @@ class SagCompensation:
     def torques(self, qpos: np.ndarray, share: dict) -> np.ndarray:
         """Return the joint torques (N m, MJCF joint order) that hold ``qpos`` with the load split by ``share``
         (leg -> weight in [0, 1]; legs with 0 carry nothing)."""
+        return self.wrenches(qpos, share)[0]
+
+    def wrenches(self, qpos: np.ndarray, share: dict) -> tuple[np.ndarray, dict]:
+        """Return the joint torques and each loaded foot's wrench (force, moment at its sole site; world frame)."""
         m, d = self.m, self._data
         d.qpos[:] = qpos
         d.qvel[:] = 0.0
@@ -223,7 +229,7 @@ class SagCompensation:
         Winv = np.diag(1.0 / wdiag)
         F = Winv @ A.T @ np.linalg.solve(A @ Winv @ A.T, bias[:6])
         tau = bias[6:] - J[:, 6:].T @ F
-        return tau
+        return tau, {leg: (F[6 * i:6 * i + 3], F[6 * i + 3:6 * i + 6]) for i, leg in enumerate(legs)}
 
     def offsets(self, qpos: np.ndarray, share: dict) -> np.ndarray:
         """Return the servo-target offsets (rad) that hold ``qpos``."""

@@ -5,6 +5,11 @@ Reruns every configuration tried to make the paper's 10-DOF body (no ankle roll)
 (``gait.GaitConfig``), and the online controllers (``controllers.ControllerConfig``), each walked with
 ``biplab.sim.walk.run`` (ground-truth goal) for a few strides on a few seeds, beside the 12-DOF reference. Each
 configuration reports its falls and its cart-table ZMP-inside ratio per seed. See README, "Two bodies".
+
+Beside them, the quasi-static toe-out gait (``biplab.sim.gait_toeout``) as scripted trials on the raw model: from
+its toed-out double-support stance, ``2 x --strides`` straight steps at rest-to-rest speed (no targets, no turning:
+the walker does not use it yet), each seed perturbing the start pose and the landings; with its ablations (no sag
+compensation, at the default and at stiffer servo gains) and parameter variants.
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ import sys
 import time
 
 from biplab import cli
-from biplab.sim import body, controllers, gait, walk, walker
+from biplab.sim import body, controllers, gait, gait_toeout, walk, walker
 
 # Bodies tried. "paper_masses" is the default body (the 12-DOF walker is tuned on it); the others move mass into the
 # torso (battery, computer, camera) and narrow the hips so that the stance hip roll's torso lean carries the CoM
@@ -111,6 +116,49 @@ def configurations() -> list[Configuration]:
     return out
 
 
+@dataclasses.dataclass(frozen=True)
+class ToeOutTrial:
+    """One configuration of the toe-out gait's scripted trial (``gait_toeout.walk_trial``)."""
+
+    name: str
+    gait: tuple = ()  # (field, value) pairs of gait_toeout.ToeOutGait
+    gain_scale: float = 1.0  # every servo's kp, kv and torque limit scaled (a diagnostic: the body's are 1)
+
+
+def toe_out_trials() -> list[ToeOutTrial]:
+    """Return every toe-out trial configuration tried, in the order they are run."""
+    return [
+        ToeOutTrial("toeout_default"),
+        ToeOutTrial("toeout_no_sag_compensation", gait=_items(compensate=False)),
+        ToeOutTrial("toeout_no_sag_compensation_gains_x2", gait=_items(compensate=False), gain_scale=2.0),
+        ToeOutTrial("toeout_no_sag_compensation_gains_x4", gait=_items(compensate=False), gain_scale=4.0),
+        ToeOutTrial("toeout_toe_out30", gait=_items(toe_out_deg=30.0)),
+        ToeOutTrial("toeout_lean_back10", gait=_items(pitch_deg=-10.0)),
+        ToeOutTrial("toeout_lean_back20", gait=_items(pitch_deg=-20.0)),
+        ToeOutTrial("toeout_width0.14", gait=_items(width_m=0.14)),
+        ToeOutTrial("toeout_swing3s", gait=_items(swing_s=3.0)),
+    ]
+
+
+def run_toe_out_trial(config: ToeOutTrial, strides: int, seeds: list[int]) -> dict:
+    """Run one toe-out trial configuration on every seed (two steps a stride) and return its falls and ZMP ratios."""
+    gait_config = gait_toeout.ToeOutGait(**dict(config.gait))
+    runs = [gait_toeout.walk_trial(2 * strides, seed, gait_config, gain_scale=config.gain_scale) for seed in seeds]
+    inside = [r["zmp_inside_ratio"] for r in runs]
+    return {
+        "name": config.name,
+        "variant": "10dof",
+        "gait": dict(config.gait),
+        "gain_scale": config.gain_scale,
+        "steps": [r["steps"] for r in runs],
+        "falls": [r["falls"] for r in runs],
+        "falls_total": sum(r["falls"] for r in runs),
+        "zmp_inside_ratio": inside,
+        "zmp_inside_min": min(inside),
+        "distance_m": [round(r["distance_m"], 3) for r in runs],
+    }
+
+
 def flat_sole_margin(design: body.Design) -> float:
     """Return how far the CoM lies inside (+) or outside (-) a flat stance sole's inner edge at the start pose (m).
 
@@ -165,14 +213,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     chosen = [c for c in configurations() if args.only is None or args.only in c.name]
-    if not chosen:
+    trials = [c for c in toe_out_trials() if args.only is None or args.only in c.name]
+    if not chosen and not trials:
         parser.error(f"--only {args.only!r} matches no configuration (see --list)")
     if args.list:
-        print("\n".join(c.name for c in chosen))
+        print("\n".join(c.name for c in [*chosen, *trials]))
         return 0
     t0 = time.perf_counter()
     margins = {name: flat_sole_margin(body.Design(**BODIES[name])) for name in sorted({c.body for c in chosen})}
     rows = [run_configuration(c, args.strides, args.seeds) for c in chosen]
+    trial_rows = [run_toe_out_trial(c, args.strides, args.seeds) for c in trials]
     ten = [r for r in rows if r["variant"] == "10dof"]
     best = min(ten, key=lambda r: (r["falls_total"], -r["zmp_inside_min"])) if ten else None
     result = {
@@ -184,22 +234,31 @@ def main(argv: list[str] | None = None) -> int:
                                                           for r in ten),
         "com_to_flat_sole_inner_edge_m": margins,
         "best_ten_dof": None if best is None else {k: best[k] for k in ("name", "falls", "zmp_inside_ratio")},
+        "toe_out_trials": len(trial_rows),
+        "toe_out_trials_without_falls_and_zmp_inside_0_95": sum(r["falls_total"] == 0 and r["zmp_inside_min"] >= 0.95
+                                                                for r in trial_rows),
         "wall_s": time.perf_counter() - t0,
         "results": rows,
+        "toe_out_trial_results": trial_rows,
     }
     if args.json:
         cli.print_result(result, True)
     else:
-        width = max(len(r["name"]) for r in rows)
-        for r in rows:
+        width = max(len(r["name"]) for r in [*rows, *trial_rows])
+        for r in [*rows, *trial_rows]:
             ratios = " ".join(f"{x:.3f}" for x in r["zmp_inside_ratio"])
             print(f"{r['name']:<{width}}  falls {r['falls']}  zmp_inside {ratios}")
         for name, margin in margins.items():
             print(f"body {name}: the CoM lies {margin * 1000:+.1f} mm from a flat stance sole's inner edge at the "
                   "start pose (negative: outside the sole)")
-        print(f"{result['ten_dof_without_falls']} of {len(ten)} 10-DOF configurations walked {args.strides} strides "
-              f"on seeds {args.seeds} without a fall; with ZMP inside >= 0.95 as well: "
-              f"{result['ten_dof_without_falls_and_zmp_inside_0_95']}")
+        if rows:
+            print(f"{result['ten_dof_without_falls']} of {len(ten)} 10-DOF configurations walked {args.strides} "
+                  f"strides on seeds {args.seeds} without a fall; with ZMP inside >= 0.95 as well: "
+                  f"{result['ten_dof_without_falls_and_zmp_inside_0_95']}")
+        if trial_rows:
+            print(f"toe-out trials ({2 * args.strides} steps from the toed-out stance, no targets): "
+                  f"{result['toe_out_trials_without_falls_and_zmp_inside_0_95']} of {len(trial_rows)} without a fall "
+                  "and with ZMP inside >= 0.95 on every seed")
     return 0
 
 
