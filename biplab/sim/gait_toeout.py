@@ -259,10 +259,13 @@ class ToeOutGait:
     shift_s: float = 2.0  # double support: the CoM onto the stance sole
     unload_s: float = 1.0  # the load moved wholly onto the stance leg (the servo targets follow)
     lift_s: float = 1.0
-    swing_s: float = 2.0
+    swing_s: float = 3.0
     land_s: float = 1.0
     key_dt: float = 0.05  # whole-body poses are solved this often and interpolated in between
     compensate: bool = True  # sag compensation of the servo targets
+    pivot_deg: float = 45.0  # from the start pose: both feet turned out this far, sliding, about points ...
+    pivot_behind_m: float = 0.09  # ... this far behind their sole centres (the heels then clear each other)
+    pivot_s: float = 3.0
 
 
 def _smooth(s: float) -> float:
@@ -290,12 +293,13 @@ class ToeOutPlanner:
         return out
 
     def initial(self, feet: dict) -> np.ndarray:
-        """Return a double-support pose on ``feet``: the start pose with the hip yaws toed out, solved by the IK."""
-        g, ik = self.gait, self.ik
+        """Return a double-support pose on ``feet``: the start pose with the hip yaws at the feet's yaws, solved by
+        the IK."""
+        ik = self.ik
         q = np.zeros(self.m.nq)
         q[3] = 1.0
         pose = body.start_pose("10dof")
-        pose["left_hip_yaw"], pose["right_hip_yaw"] = g.toe_out_deg, -g.toe_out_deg
+        pose["left_hip_yaw"], pose["right_hip_yaw"] = (math.degrees(feet[leg][1]) for leg in body.LEGS)
         q[ik.qadr] = np.radians([pose[name] for name in body.joint_names("10dof")])
         q[2] = 0.84
         q[0:2] = 0.5 * (feet["left"][0][:2] + feet["right"][0][:2])
@@ -304,6 +308,63 @@ class ToeOutPlanner:
         for _ in range(4):
             q = self._solve(q, feet, mid[:2], iterations=20)
         return q
+
+    def best_margin(self, feet: dict, leg: str) -> float:
+        """Return how far inside ``leg``'s sole (m; negative: outside) the CoM gets with both soles flat on ``feet``
+        (the IK from the nominal stance, the CoM drawn to that sole's centre; a local optimum, so a lower bound)."""
+        q = self._solve(self.initial(feet), feet, feet[leg][0][:2], iterations=60)
+        self.ik.set(q)
+        return self.ik.sole_margin(leg)
+
+    def start_stance(self, toe_out_deg: float = 0.0, pivot_m: float = 0.0) -> dict:
+        """Return the footholds of the paper's start pose (feet side by side under the hips), each foot then turned
+        out by ``toe_out_deg`` about a point ``pivot_m`` behind its sole centre (0: the centre; 0.12: the heel)."""
+        ik = self.ik
+        saved = self.__dict__.get("nominal")
+        ik.set(self.start_qpos())
+        if saved is not None:
+            self.nominal = saved
+        out = {}
+        for leg in body.LEGS:
+            side = 1.0 if leg == "left" else -1.0
+            pos, _ = ik.sole_pose(leg)
+            a = side * math.radians(toe_out_deg)
+            rel = np.array([pivot_m, 0.0])
+            turned = np.array([math.cos(a) * rel[0] - math.sin(a) * rel[1], math.sin(a) * rel[0] + math.cos(a) * rel[1]])
+            centre = pos[:2] - rel + turned
+            out[leg] = (np.array([centre[0], centre[1], 0.0]), a)
+        return out
+
+    def start_qpos(self) -> np.ndarray:
+        """Return the task's start pose as a qpos: the paper's joint angles, torso upright, soles on the floor."""
+        ik = self.ik
+        q = np.zeros(self.m.nq)
+        q[3] = 1.0
+        pose = body.start_pose("10dof")
+        q[ik.qadr] = np.radians([pose[name] for name in body.joint_names("10dof")])
+        q[2] = 1.0
+        ik.set(q)
+        q[2] -= min(ik.sole_pose(leg)[0][2] for leg in body.LEGS)
+        self.nominal = q[ik.qadr].copy()
+        return q
+
+    def pivot(self, q: np.ndarray) -> tuple[list, dict]:
+        """Return the key poses that turn both feet out from the start pose (both loaded, sliding on the floor about
+        points behind their sole centres) while the torso leans back, and the footholds they end on."""
+        g, ik = self.gait, self.ik
+        n = max(1, int(round(g.pivot_s / g.key_dt)))
+        keys = []
+        ik.set(q)
+        h0 = float(ik.d.xpos[ik.torso, 2])
+        feet = {}
+        for i in range(1, n + 1):
+            b = _smooth(i / n)
+            feet = self.start_stance(g.pivot_deg * b, g.pivot_behind_m)
+            mid = 0.5 * (feet["left"][0][:2] + feet["right"][0][:2])
+            q = self.ik.solve(q, feet, mid, h0 + (g.height_m - h0) * b, 0.0, math.radians(g.pitch_deg) * b,
+                              nominal=self.nominal, iterations=8)
+            keys.append((q.copy(), {"left": 0.5, "right": 0.5}))
+        return keys, feet
 
     def _solve(self, q, feet, com_xy, iterations=8, height=None, swing=None, nominal=None, w_posture=1e-3):
         g = self.gait
@@ -348,6 +409,7 @@ class ToeOutPlanner:
         start_pos, start_yaw = feet[swing]
         end_pos, end_yaw = landing
         side = 1.0 if swing == "left" else -1.0
+        heading = 0.5 * (feet[stance][1] + end_yaw)  # both feet toed out by as much about the walking direction
         new_feet = dict(feet)
         new_feet[swing] = (np.asarray(end_pos, float), end_yaw)
         # Where the step must end: a double-support pose on the new footholds with the CoM still as far over the
@@ -369,7 +431,9 @@ class ToeOutPlanner:
             s = i / n(g.swing_s)
             out = _smooth(4 * s) if s < 0.5 else _smooth(4 * (1 - s))
             pos = start_pos + (end_pos - start_pos) * _smooth((s - 0.15) / 0.7)
-            pos = pos + np.array([0.0, side * g.pass_out_m * out, g.lift_m])
+            lateral = -(pos[0] - s_pos[0]) * math.sin(heading) + (pos[1] - s_pos[1]) * math.cos(heading)
+            extra = max(0.0, g.width_m + g.pass_out_m - side * lateral) * out  # as far out as the detour wants
+            pos = pos + np.array([-side * extra * math.sin(heading), side * extra * math.cos(heading), g.lift_m])
             yaw = start_yaw + (end_yaw - start_yaw) * _smooth(s)
             b = _smooth(s)
             q = self._solve(q, {stance: feet[stance]}, com_lift + (com_land - com_lift) * b,
@@ -426,18 +490,16 @@ def smooth_targets(keys: np.ndarray, per_key: int, window: int = 9) -> np.ndarra
     return out[:n]
 
 
-def _planned_margin(ik, qpos, leg):
-    ik.set(qpos)
-    return ik.sole_margin(leg)
-
-
 def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, gain_scale: float = 1.0,
-               design: body.Design | None = None, trace: bool = False, measured: bool = True) -> dict:
+               design: body.Design | None = None, from_start_pose: bool = False) -> dict:
     """Walk ``steps`` quasi-static toe-out steps straight ahead on the raw model and measure them.
 
-    Starts in the gait's double-support stance (left foot ahead), at rest; the seed perturbs the initial joint
-    angles (0.3 deg) and each landing (5 mm). Returns falls (0 or 1: a fall ends the trial), the steps made, the
-    share of 10 ms ticks whose cart-table ZMP (eq. 3) lies inside the contact hull, and the CoM margins.
+    Starts at rest in the gait's double-support stance (left foot ahead) or, with ``from_start_pose``, in the
+    paper's start pose, from which both feet first pivot out (sliding) and the first step leads with the right foot
+    from side by side. The seed perturbs the initial joint angles (0.3 deg) and each landing (5 mm). Each step is
+    planned on the feet as they stand. Returns falls (0 or 1: a fall ends the trial), the steps made, the share of
+    10 ms ticks whose cart-table ZMP (eq. 3) lies inside the contact hull (and the phases of those outside), the
+    planned CoM margins at lift-off and at landing, and where it fell.
     """
     from biplab.sim import walk_to_object, zmp
 
@@ -448,8 +510,11 @@ def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, g
     model.actuator_biasprm[:, 1:3] *= gain_scale
     model.actuator_forcerange[:] *= gain_scale
     planner = ToeOutPlanner(model, gait)
-    feet = planner.stance(0.0)
-    q = planner.initial(feet)
+    if from_start_pose:
+        q = planner.start_qpos()
+    else:
+        feet = planner.stance(0.0)
+        q = planner.initial(feet)
     lo, hi = model.jnt_range[planner.ik.hinges, 0], model.jnt_range[planner.ik.hinges, 1]
     data = mj.MjData(model)
     data.qpos[:] = q
@@ -460,36 +525,21 @@ def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, g
     torso, floor = model.body("torso").id, model.geom("floor").id
     feet_geoms = {model.geom("left_foot").id, model.geom("right_foot").id}
     control_dt, sub = 0.01, 10
-    inside = ticks = made = 0
-    fell = False
-    prev_vel, prev_target = None, data.ctrl.copy()
-    margins = []
-    swing = "right"
-    last_zmp = (0, float("nan"), np.zeros(3))
-    outside = {}
-    fall_at = None
-    land_margins = []
-    for step in range(steps):
-        stance = "left" if swing == "right" else "right"
-        end = np.array([feet[stance][0][0] + gait.step_m, (1.0 if swing == "left" else -1.0) * gait.width_m / 2,
-                        0.0])
-        end[:2] += rng.normal(0.0, 0.005, 2)
-        landing = (end, (1.0 if swing == "left" else -1.0) * math.radians(gait.toe_out_deg))
-        keys, feet_next = planner.step(q, feet, swing, landing)
-        q = keys[-1][0]
-        targets = np.vstack([prev_target, planner.targets(keys)])
-        per_key = int(round(gait.key_dt / control_dt))
-        ticks_ref = smooth_targets(targets, per_key)
-        for k in range(len(ticks_ref)):
-            j = min(k // per_key, len(keys) - 1)
-            data.ctrl[:] = np.clip(ticks_ref[k], lo, hi)
+    per_key = int(round(gait.key_dt / control_dt))
+    state = {"inside": 0, "ticks": 0, "prev_vel": None, "prev_target": data.ctrl.copy(), "outside": {}}
+
+    def play(keys, phase_of) -> int | None:
+        """Play key poses through the servos; return the key index at a fall, else None."""
+        targets = np.vstack([state["prev_target"], planner.targets(keys)])
+        f6 = np.zeros(6)
+        for k, ref in enumerate(smooth_targets(targets, per_key)):
+            data.ctrl[:] = np.clip(ref, lo, hi)
             mj.mj_step(model, data, sub)
             mj.mj_subtreeVel(model, data)
             vel = data.subtree_linvel[torso].copy()
-            if prev_vel is not None:
-                p = zmp.cart_table_zmp(data.subtree_com[torso], (vel - prev_vel) / control_dt)
+            if state["prev_vel"] is not None:
+                p = zmp.cart_table_zmp(data.subtree_com[torso], (vel - state["prev_vel"]) / control_dt)
                 pts = []
-                f6 = np.zeros(6)
                 for i in range(data.ncon):
                     c = data.contact[i]
                     if floor in (c.geom1, c.geom2) and {c.geom1, c.geom2} & feet_geoms:
@@ -498,49 +548,53 @@ def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, g
                             pts.append(c.pos[:2].copy())
                 hull = zmp.convex_hull(np.array(pts)) if pts else np.zeros((0, 2))
                 ok = len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0.0
-                inside += ok
-                ticks += 1
-                if trace and not ok and step == 1:
-                    per = {}
-                    for i in range(data.ncon):
-                        c = data.contact[i]
-                        if floor in (c.geom1, c.geom2):
-                            mj.mj_contactForce(model, data, i, f6)
-                            nm = model.geom(c.geom1 if c.geom2 == floor else c.geom2).name
-                            per.setdefault(nm, []).append(round(f6[0]))
-                    print(f"  t={data.time:.2f} {planner.phase_of(min(k // per_key, len(keys) - 1))} {per} "
-                          f"zmp margin {zmp.signed_margin(p, hull) * 1000 if len(hull) >= 3 else float('nan'):+.0f}")
+                state["inside"] += ok
+                state["ticks"] += 1
                 if not ok:
-                    phase = planner.phase_of(min(k // per_key, len(keys) - 1))
-                    outside[(phase, min(len(hull), 3))] = outside.get((phase, min(len(hull), 3)), 0) + 1
-                last_zmp = (len(hull), zmp.signed_margin(p, hull) if len(hull) >= 3 else float("nan"),
-                            (vel - prev_vel) / control_dt)
-            prev_vel = vel
-            fell = data.xpos[torso, 2] < FALL_HEIGHT or any(
-                floor in (data.contact[i].geom1, data.contact[i].geom2)
-                and not ({data.contact[i].geom1, data.contact[i].geom2} & feet_geoms) for i in range(data.ncon))
-            if trace and k % 25 == 0:
-                planner.ik.set(data.qpos)
-                cols = [(model.geom(data.contact[i].geom1).name, model.geom(data.contact[i].geom2).name)
-                        for i in range(data.ncon) if floor not in (data.contact[i].geom1, data.contact[i].geom2)]
-                print(f"step {step} t={data.time:.2f} z {data.xpos[torso, 2]:.3f} x {data.xpos[torso, 0]:.3f} "
-                      f"inside {inside}/{ticks} margin {planner.ik.sole_margin(stance) * 1000:+.1f} "
-                      f"planned {_planned_margin(planner.ik, keys[min(j, len(keys) - 1)][0], stance) * 1000:+.1f} "
-                      f"{cols[:1]} zmp {last_zmp[0]} {last_zmp[1] * 1000:+.0f} acc {np.round(last_zmp[2], 2)}")
-            if fell:
-                break
-        if fell:
-            fall_at = f"step {step} {planner.phase_of(min(k // per_key, len(keys) - 1))} t={data.time:.2f}"
+                    where = phase_of(min(k // per_key, len(keys) - 1))
+                    state["outside"][where] = state["outside"].get(where, 0) + 1
+            state["prev_vel"] = vel
+            touching = any(floor in (data.contact[i].geom1, data.contact[i].geom2)
+                           and not ({data.contact[i].geom1, data.contact[i].geom2} & feet_geoms)
+                           for i in range(data.ncon))
+            if data.xpos[torso, 2] < FALL_HEIGHT or touching:
+                return min(k // per_key, len(keys) - 1)
+        state["prev_target"] = targets[-1]
+        return None
+
+    fall_at = None
+    made = 0
+    lift_margins, land_margins = [], []
+    if from_start_pose:
+        keys, _ = planner.pivot(q)
+        at = play(keys, lambda k: "pivot")
+        if at is not None:
+            fall_at = "pivot"
+        q = keys[-1][0]
+        feet = measured_feet(model, data, planner.ik)
+    swing = "right"
+    for step in range(steps if fall_at is None else 0):
+        stance = "left" if swing == "right" else "right"
+        # From side by side (after the pivots) the first step is a half step: a full one leaves too little of the new
+        # front sole under the CoM beside the wide, pivoted rear foot (python -m biplab.sim.study's stance margins).
+        length = gait.step_m / 2 if (from_start_pose and step == 0) else gait.step_m
+        end = np.array([feet[stance][0][0] + length, (1.0 if swing == "left" else -1.0) * gait.width_m / 2, 0.0])
+        end[:2] += rng.normal(0.0, 0.005, 2)
+        landing = (end, (1.0 if swing == "left" else -1.0) * math.radians(gait.toe_out_deg))
+        keys, _ = planner.step(q, feet, swing, landing)
+        at = play(keys, planner.phase_of)
+        if at is not None:
+            fall_at = f"step {step} {planner.phase_of(at)}"
             break
-        prev_target = targets[-1]
-        feet_next = measured_feet(model, data, planner.ik) if measured else feet_next
-        margins.append(planner.margin_at_lift)
+        q = keys[-1][0]
+        feet = measured_feet(model, data, planner.ik)
+        lift_margins.append(planner.margin_at_lift)
         land_margins.append(planner.margin_at_land)
-        feet = feet_next
         swing = stance
         made += 1
-    return {"steps": made, "falls": int(fell), "zmp_inside_ratio": inside / max(ticks, 1),
+    return {"steps": made, "falls": int(fall_at is not None), "fall": fall_at,
+            "zmp_inside_ratio": state["inside"] / max(state["ticks"], 1),
+            "zmp_outside_ticks": dict(sorted(state["outside"].items())),
             "distance_m": float(data.xpos[torso, 0]), "sim_s": float(data.time),
-            "planned_margin_at_lift_mm": [round(m * 1000, 1) for m in margins],
-            "planned_margin_at_land_mm": [round(m * 1000, 1) for m in land_margins], "fall": fall_at,
-            "zmp_outside_ticks": {f"{k[0]}_hull{k[1]}": v for k, v in sorted(outside.items())}}
+            "planned_margin_at_lift_mm": [round(m * 1000, 1) for m in lift_margins],
+            "planned_margin_at_land_mm": [round(m * 1000, 1) for m in land_margins]}

@@ -7,9 +7,10 @@ Reruns every configuration tried to make the paper's 10-DOF body (no ankle roll)
 configuration reports its falls and its cart-table ZMP-inside ratio per seed. See README, "Two bodies".
 
 Beside them, the quasi-static toe-out gait (``biplab.sim.gait_toeout``) as scripted trials on the raw model: from
-its toed-out double-support stance, ``2 x --strides`` straight steps at rest-to-rest speed (no targets, no turning:
-the walker does not use it yet), each seed perturbing the start pose and the landings; with its ablations (no sag
-compensation, at the default and at stiffer servo gains) and parameter variants.
+the paper's start pose (both feet pivot out first) or from its toed-out double-support stance, ``2 x --strides``
+straight steps at rest-to-rest speed (no targets, no turning: the walker does not use it yet), each seed perturbing
+the start pose and the landings; with its ablations (no sag compensation, at the default and at stiffer servo gains)
+and parameter variants.
 """
 
 from __future__ import annotations
@@ -123,11 +124,14 @@ class ToeOutTrial:
     name: str
     gait: tuple = ()  # (field, value) pairs of gait_toeout.ToeOutGait
     gain_scale: float = 1.0  # every servo's kp, kv and torque limit scaled (a diagnostic: the body's are 1)
+    from_start_pose: bool = False  # start in the paper's start pose (the feet pivot out first), else in the stance
 
 
 def toe_out_trials() -> list[ToeOutTrial]:
     """Return every toe-out trial configuration tried, in the order they are run."""
     return [
+        ToeOutTrial("toeout_from_start_pose", from_start_pose=True),
+        ToeOutTrial("toeout_from_start_pose_no_sag_compensation", gait=_items(compensate=False), from_start_pose=True),
         ToeOutTrial("toeout_default"),
         ToeOutTrial("toeout_no_sag_compensation", gait=_items(compensate=False)),
         ToeOutTrial("toeout_no_sag_compensation_gains_x2", gait=_items(compensate=False), gain_scale=2.0),
@@ -136,20 +140,22 @@ def toe_out_trials() -> list[ToeOutTrial]:
         ToeOutTrial("toeout_lean_back10", gait=_items(pitch_deg=-10.0)),
         ToeOutTrial("toeout_lean_back20", gait=_items(pitch_deg=-20.0)),
         ToeOutTrial("toeout_width0.14", gait=_items(width_m=0.14)),
-        ToeOutTrial("toeout_swing3s", gait=_items(swing_s=3.0)),
+        ToeOutTrial("toeout_swing2s", gait=_items(swing_s=2.0)),
     ]
 
 
 def run_toe_out_trial(config: ToeOutTrial, strides: int, seeds: list[int]) -> dict:
     """Run one toe-out trial configuration on every seed (two steps a stride) and return its falls and ZMP ratios."""
     gait_config = gait_toeout.ToeOutGait(**dict(config.gait))
-    runs = [gait_toeout.walk_trial(2 * strides, seed, gait_config, gain_scale=config.gain_scale) for seed in seeds]
+    runs = [gait_toeout.walk_trial(2 * strides, seed, gait_config, gain_scale=config.gain_scale,
+                                   from_start_pose=config.from_start_pose) for seed in seeds]
     inside = [r["zmp_inside_ratio"] for r in runs]
     return {
         "name": config.name,
         "variant": "10dof",
         "gait": dict(config.gait),
         "gain_scale": config.gain_scale,
+        "from_start_pose": config.from_start_pose,
         "steps": [r["steps"] for r in runs],
         "falls": [r["falls"] for r in runs],
         "falls_total": sum(r["falls"] for r in runs),
@@ -157,6 +163,25 @@ def run_toe_out_trial(config: ToeOutTrial, strides: int, seeds: list[int]) -> di
         "zmp_inside_min": min(inside),
         "distance_m": [round(r["distance_m"], 3) for r in runs],
     }
+
+
+def double_support_margins() -> dict[str, float]:
+    """Return how far inside the left sole (m) the CoM gets with both soles flat, per stance, on the default body.
+
+    The start pose's parallel feet; the same toed out 13 deg about the sole centres (about the most before the heels
+    touch); toed out 40 deg about the heels; toed out 45 deg about points 0.09 m behind the sole centres (what the
+    toe-out gait's start does: both feet pivot, sliding, from the start pose); and the gait's walking stance (left
+    foot 0.10 m ahead, toed out 40 deg, soles 0.16 m apart). A foot can lift quasi-statically only from a stance with
+    a positive margin; each is a local optimum of the IK, so a lower bound.
+    """
+    from biplab.sim import walk_to_object
+
+    planner = gait_toeout.ToeOutPlanner(walk_to_object.build_spec("10dof").compile(), gait_toeout.ToeOutGait())
+    stances = {"start_pose": planner.start_stance(), "start_pose_toe_out13": planner.start_stance(13.0),
+               "start_pose_heel_pivots40": planner.start_stance(40.0, 0.12),
+               "start_pose_pivots45": planner.start_stance(planner.gait.pivot_deg, planner.gait.pivot_behind_m),
+               "toe_out_walking_stance": planner.stance(0.0)}
+    return {name: planner.best_margin(feet, "left") for name, feet in stances.items()}
 
 
 def flat_sole_margin(design: body.Design) -> float:
@@ -234,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
                                                           for r in ten),
         "com_to_flat_sole_inner_edge_m": margins,
         "best_ten_dof": None if best is None else {k: best[k] for k in ("name", "falls", "zmp_inside_ratio")},
+        "double_support_com_margin_m": double_support_margins() if trials else {},
         "toe_out_trials": len(trial_rows),
         "toe_out_trials_without_falls_and_zmp_inside_0_95": sum(r["falls_total"] == 0 and r["zmp_inside_min"] >= 0.95
                                                                 for r in trial_rows),
@@ -255,8 +281,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{result['ten_dof_without_falls']} of {len(ten)} 10-DOF configurations walked {args.strides} "
                   f"strides on seeds {args.seeds} without a fall; with ZMP inside >= 0.95 as well: "
                   f"{result['ten_dof_without_falls_and_zmp_inside_0_95']}")
+        for name, margin in result["double_support_com_margin_m"].items():
+            print(f"stance {name}: with both soles flat the CoM gets {margin * 1000:+.1f} mm inside the left sole")
         if trial_rows:
-            print(f"toe-out trials ({2 * args.strides} steps from the toed-out stance, no targets): "
+            print(f"toe-out trials ({2 * args.strides} straight steps, no targets): "
                   f"{result['toe_out_trials_without_falls_and_zmp_inside_0_95']} of {len(trial_rows)} without a fall "
                   "and with ZMP inside >= 0.95 on every seed")
     return 0
