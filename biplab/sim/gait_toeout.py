@@ -267,6 +267,31 @@ class ToeOutGait:
     pivot_behind_m: float = 0.09  # ... this far behind their sole centres (the heels then clear each other)
     pivot_s: float = 3.0
 
+    @property
+    def step_period_s(self) -> float:
+        """One step's duration (s)."""
+        return self.shift_s + self.unload_s + self.lift_s + self.swing_s + self.land_s
+
+
+def pivoted(feet: dict, toe_out_deg: float, behind_m: float) -> dict:
+    """Return ``feet`` (leg -> (sole centre, yaw)) each turned out by ``toe_out_deg`` about a point ``behind_m``
+    behind its sole centre along its own axis."""
+    out = {}
+    for leg, (pos, yaw) in feet.items():
+        side = 1.0 if leg == "left" else -1.0
+        a = side * math.radians(toe_out_deg)
+        axis = np.array([math.cos(yaw), math.sin(yaw)])
+        pivot_xy = pos[:2] - behind_m * axis
+        turned = np.array([math.cos(yaw + a), math.sin(yaw + a)])
+        centre = pivot_xy + behind_m * turned
+        out[leg] = (np.array([centre[0], centre[1], 0.0]), wrap(yaw + a))
+    return out
+
+
+def wrap(angle: float) -> float:
+    """Return ``angle`` wrapped to (-pi, pi]."""
+    return math.atan2(math.sin(angle), math.cos(angle))
+
 
 def _smooth(s: float) -> float:
     s = min(max(s, 0.0), 1.0)
@@ -280,6 +305,7 @@ class ToeOutPlanner:
         self.m, self.gait = model, gait
         self.ik = WholeBodyIK(model, margin_deg=0.0)
         self.sag = SagCompensation(model, self.ik)
+        self.yaw = 0.0  # the pelvis yaw the poses are solved for (the walking heading, rad)
 
     def stance(self, x: float, heading_y: float = 0.0, front: str = "left") -> dict:
         """Return the double-support footholds (leg -> (sole centre, yaw)) with ``front`` ahead, centred on x."""
@@ -292,14 +318,16 @@ class ToeOutPlanner:
             out[leg] = (np.array([x + ahead * g.step_m, heading_y + side * g.width_m / 2, 0.0]), side * psi)
         return out
 
-    def initial(self, feet: dict) -> np.ndarray:
-        """Return a double-support pose on ``feet``: the start pose with the hip yaws at the feet's yaws, solved by
-        the IK."""
+    def initial(self, feet: dict, hip_yaw_deg: tuple | None = None) -> np.ndarray:
+        """Return a double-support pose on ``feet``: the start pose with the hip yaws at the feet's yaws (or at
+        ``hip_yaw_deg``, left and right), solved by the IK."""
         ik = self.ik
         q = np.zeros(self.m.nq)
         q[3] = 1.0
         pose = body.start_pose("10dof")
-        pose["left_hip_yaw"], pose["right_hip_yaw"] = (math.degrees(feet[leg][1]) for leg in body.LEGS)
+        yaws = hip_yaw_deg or tuple(math.degrees(wrap(feet[leg][1] - self.yaw)) for leg in body.LEGS)
+        pose["left_hip_yaw"], pose["right_hip_yaw"] = yaws
+        q[3:7] = [math.cos(self.yaw / 2), 0.0, 0.0, math.sin(self.yaw / 2)]
         q[ik.qadr] = np.radians([pose[name] for name in body.joint_names("10dof")])
         q[2] = 0.84
         q[0:2] = 0.5 * (feet["left"][0][:2] + feet["right"][0][:2])
@@ -309,10 +337,10 @@ class ToeOutPlanner:
             q = self._solve(q, feet, mid[:2], iterations=20)
         return q
 
-    def best_margin(self, feet: dict, leg: str) -> float:
+    def best_margin(self, feet: dict, leg: str, hip_yaw_deg: tuple | None = None) -> float:
         """Return how far inside ``leg``'s sole (m; negative: outside) the CoM gets with both soles flat on ``feet``
         (the IK from the nominal stance, the CoM drawn to that sole's centre; a local optimum, so a lower bound)."""
-        q = self._solve(self.initial(feet), feet, feet[leg][0][:2], iterations=60)
+        q = self._solve(self.initial(feet, hip_yaw_deg), feet, feet[leg][0][:2], iterations=60)
         self.ik.set(q)
         return self.ik.sole_margin(leg)
 
@@ -324,16 +352,11 @@ class ToeOutPlanner:
         ik.set(self.start_qpos())
         if saved is not None:
             self.nominal = saved
-        out = {}
+        feet = {}
         for leg in body.LEGS:
-            side = 1.0 if leg == "left" else -1.0
-            pos, _ = ik.sole_pose(leg)
-            a = side * math.radians(toe_out_deg)
-            rel = np.array([pivot_m, 0.0])
-            turned = np.array([math.cos(a) * rel[0] - math.sin(a) * rel[1], math.sin(a) * rel[0] + math.cos(a) * rel[1]])
-            centre = pos[:2] - rel + turned
-            out[leg] = (np.array([centre[0], centre[1], 0.0]), a)
-        return out
+            pos, rot = ik.sole_pose(leg)
+            feet[leg] = (np.array([pos[0], pos[1], 0.0]), math.atan2(rot[1, 0], rot[0, 0]))
+        return pivoted(feet, toe_out_deg, pivot_m)
 
     def start_qpos(self) -> np.ndarray:
         """Return the task's start pose as a qpos: the paper's joint angles, torso upright, soles on the floor."""
@@ -348,10 +371,12 @@ class ToeOutPlanner:
         self.nominal = q[ik.qadr].copy()
         return q
 
-    def pivot(self, q: np.ndarray) -> tuple[list, dict]:
-        """Return the key poses that turn both feet out from the start pose (both loaded, sliding on the floor about
-        points behind their sole centres) while the torso leans back, and the footholds they end on."""
+    def pivot(self, q: np.ndarray, feet0: dict | None = None) -> tuple[list, dict]:
+        """Return the key poses that turn both feet out from side by side (``feet0``, default the start pose's; both
+        loaded, sliding on the floor about points behind their sole centres) while the torso leans back, and the
+        footholds they end on."""
         g, ik = self.gait, self.ik
+        feet0 = feet0 or self.start_stance()
         n = max(1, int(round(g.pivot_s / g.key_dt)))
         keys = []
         ik.set(q)
@@ -359,16 +384,16 @@ class ToeOutPlanner:
         feet = {}
         for i in range(1, n + 1):
             b = _smooth(i / n)
-            feet = self.start_stance(g.pivot_deg * b, g.pivot_behind_m)
+            feet = pivoted(feet0, g.pivot_deg * b, g.pivot_behind_m)
             mid = 0.5 * (feet["left"][0][:2] + feet["right"][0][:2])
-            q = self.ik.solve(q, feet, mid, h0 + (g.height_m - h0) * b, 0.0, math.radians(g.pitch_deg) * b,
+            q = self.ik.solve(q, feet, mid, h0 + (g.height_m - h0) * b, self.yaw, math.radians(g.pitch_deg) * b,
                               nominal=self.nominal, iterations=8)
             keys.append((q.copy(), {"left": 0.5, "right": 0.5}))
         return keys, feet
 
     def _solve(self, q, feet, com_xy, iterations=8, height=None, swing=None, nominal=None, w_posture=1e-3):
         g = self.gait
-        return self.ik.solve(q, feet, com_xy, g.height_m if height is None else height, 0.0,
+        return self.ik.solve(q, feet, com_xy, g.height_m if height is None else height, self.yaw,
                              math.radians(g.pitch_deg), nominal=self.nominal if nominal is None else nominal,
                              iterations=iterations, swing=swing, com_hard=swing is not None,
                              w_height=5.0 if swing is None else 100.0, w_posture=w_posture,
@@ -409,13 +434,16 @@ class ToeOutPlanner:
         start_pos, start_yaw = feet[swing]
         end_pos, end_yaw = landing
         side = 1.0 if swing == "left" else -1.0
-        heading = 0.5 * (feet[stance][1] + end_yaw)  # both feet toed out by as much about the walking direction
+        heading = feet[stance][1] + wrap(end_yaw - feet[stance][1]) / 2  # both feet toed out as much about it
+        yaw0 = self.yaw
         new_feet = dict(feet)
         new_feet[swing] = (np.asarray(end_pos, float), end_yaw)
         # Where the step must end: a double-support pose on the new footholds with the CoM still as far over the
         # stance sole as flat feet allow (the landing foot must be reachable from single support, and the next
         # shift starts from there); single support moves the CoM and the posture toward it.
+        self.yaw = heading
         land_ref = self._solve(self.initial(new_feet), new_feet, s_pos[:2], iterations=40)
+        self.yaw = yaw0
         ik.set(land_ref)
         com_land = ik.com()[:2].copy()
         self.margin_at_land = ik.sole_margin(stance)
@@ -436,6 +464,7 @@ class ToeOutPlanner:
             pos = pos + np.array([-side * extra * math.sin(heading), side * extra * math.cos(heading), g.lift_m])
             yaw = start_yaw + (end_yaw - start_yaw) * _smooth(s)
             b = _smooth(s)
+            self.yaw = yaw0 + wrap(heading - yaw0) * b
             q = self._solve(q, {stance: feet[stance]}, com_lift + (com_land - com_lift) * b,
                             height=height + (float(land_ref[2]) - height) * b, swing={swing: (pos, yaw)},
                             nominal=land_joints, w_posture=1e-3 + 0.02 * b)
@@ -598,3 +627,121 @@ def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, g
             "distance_m": float(data.xpos[torso, 0]), "sim_s": float(data.time),
             "planned_margin_at_lift_mm": [round(m * 1000, 1) for m in lift_margins],
             "planned_margin_at_land_mm": [round(m * 1000, 1) for m in land_margins]}
+
+
+# --- the walker: the toe-out gait steered toward a goal --------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class ToeOutWalkerConfig:
+    """The toe-out walker's gait and navigation rule (the 10-DOF body's walking default)."""
+
+    gait: ToeOutGait = ToeOutGait()
+    stop_distance_m: float = 0.40  # aim to stop this far from the goal (the reach radius is 0.5 m)
+    max_turn_deg: float = 10.0  # heading change per step (the stance hip yaw then stays inside Table 2's 45)
+    stand_s: float = 1.0  # one standing plan
+
+    @property
+    def controllers(self):
+        """The paper's online controllers (Table 3) act on the pattern generator's plans: none here."""
+        from biplab.sim import controllers
+
+        return controllers.ControllerConfig.only()
+
+
+class ToeOutWalker:
+    """Walks the quasi-static toe-out gait toward ``walker.goal``: the same interface as ``walker.Walker``.
+
+    After a reset (the start pose) both feet pivot out and the first step is a half step; every step turns the
+    heading toward the goal by at most ``max_turn_deg`` and is ``step_m`` long (half that while turning by more
+    than 30 deg or when the goal is near); within ``stop_distance_m`` it stands in double support.
+    """
+
+    def __init__(self, config: ToeOutWalkerConfig, control_dt: float, variant: str = "10dof") -> None:
+        if variant != "10dof":
+            raise ValueError(f"the toe-out walker is for the 10-DOF body, got variant {variant!r}")
+        self.config, self.dt, self.variant = config, control_dt, variant
+        self.goal = None
+        self.search = False
+        self.steps_taken = 0
+        self._planner = None
+        self._standing = False
+
+    @property
+    def standing(self) -> bool:
+        """True while the robot stands in double support with nothing planned."""
+        return self._standing
+
+    @property
+    def step_length(self) -> float:
+        """Forward length of the step being walked (m); 0 while standing."""
+        return 0.0 if self._standing else self._length
+
+    def reset(self, physics) -> None:
+        """Start from the robot's current pose (the start pose): both feet pivot out."""
+        model = physics.model.ptr
+        if self._planner is None or self._planner.m is not model:
+            self._planner = ToeOutPlanner(model, self.config.gait)
+        planner = self._planner
+        planner.yaw = physics.torso_yaw()
+        q = physics.data.qpos.copy()
+        planner.ik.set(q)
+        planner.nominal = q[planner.ik.qadr].copy()
+        feet0 = measured_feet(model, physics.data.ptr, planner.ik)
+        keys, _ = planner.pivot(q, feet0)
+        self._q = keys[-1][0]
+        self._swing, self._first, self._length = "right", True, 0.0
+        self._heading = planner.yaw
+        self._share = {"left": 0.5, "right": 0.5}
+        self._start(keys, np.radians(physics.joint_angle_array()), standing=False)
+
+    def _start(self, keys: list, previous: np.ndarray, standing: bool) -> None:
+        per_key = max(1, int(round(self.config.gait.key_dt / self.dt)))
+        targets = np.vstack([previous, self._planner.targets(keys)])
+        self._ticks = smooth_targets(targets, per_key)
+        self._k = 0
+        self._standing = standing
+
+    def __call__(self, physics) -> np.ndarray:
+        """Return the joint references (deg) for the next control tick."""
+        if self._planner is None:
+            raise RuntimeError("ToeOutWalker.reset(physics) must be called before the first tick")
+        if self._k >= len(self._ticks):
+            self._next(physics)
+        ref = self._ticks[self._k]
+        self._k += 1
+        return np.degrees(ref)
+
+    def _next(self, physics) -> None:
+        cfg, g, planner = self.config, self.config.gait, self._planner
+        last = self._ticks[-1]
+        feet = measured_feet(planner.m, physics.data.ptr, planner.ik)
+        if self.goal is None:
+            remaining, bearing = 0.0, 0.0
+        else:
+            delta = np.asarray(self.goal[:2]) - physics.torso_position()[:2]
+            bearing = wrap(math.atan2(delta[1], delta[0]) - self._heading)
+            remaining = float(np.hypot(*delta)) - cfg.stop_distance_m
+        if self.goal is None or remaining <= 0.03:
+            n = max(1, int(round(cfg.stand_s / g.key_dt)))
+            self._length = 0.0
+            self._start([(self._q.copy(), self._share)] * n, last, standing=True)
+            return
+        swing = self._swing
+        stance = "left" if swing == "right" else "right"
+        side = 1.0 if swing == "left" else -1.0
+        turn = max(-math.radians(cfg.max_turn_deg), min(math.radians(cfg.max_turn_deg), bearing))
+        short = self._first or abs(bearing) > math.radians(30.0) or remaining < g.step_m
+        length = g.step_m / 2 if short else g.step_m
+        heading = self._heading + turn
+        c, s = math.cos(heading), math.sin(heading)
+        lateral = side * g.width_m
+        stance_pos = feet[stance][0]
+        end = np.array([stance_pos[0] + c * length - s * lateral, stance_pos[1] + s * length + c * lateral, 0.0])
+        keys, _ = planner.step(self._q, feet, swing, (end, wrap(heading + side * math.radians(g.toe_out_deg))))
+        self._q = keys[-1][0]
+        self._share = keys[-1][1]
+        self._heading = heading
+        self._swing, self._first, self._length = stance, False, length
+        self.steps_taken += 1
+        self._start(keys, last, standing=False)

@@ -17,8 +17,11 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+
 import sys
 import time
+
+import numpy as np
 
 from biplab import cli
 from biplab.sim import body, controllers, gait, gait_toeout, walk, walker
@@ -181,7 +184,16 @@ def double_support_margins() -> dict[str, float]:
                "start_pose_heel_pivots40": planner.start_stance(40.0, 0.12),
                "start_pose_pivots45": planner.start_stance(planner.gait.pivot_deg, planner.gait.pivot_behind_m),
                "toe_out_walking_stance": planner.stance(0.0)}
-    return {name: planner.best_margin(feet, "left") for name, feet in stances.items()}
+    out = {name: planner.best_margin(feet, "left") for name, feet in stances.items()}
+    # The soles' mount turned in 40 deg (body.Design.foot_mount_yaw_deg = -40; hip yaws +-40 keep the soles parallel
+    # to the heading, so the legs' pitch axes are toed out while the feet stay side by side, 10 mm apart): the CoM
+    # gets over the rear sole, not the front one, so a forward step cannot lift its rear foot.
+    mounted = gait_toeout.ToeOutPlanner(
+        walk_to_object.build_spec("10dof", body.Design(foot_mount_yaw_deg=-40.0)).compile(), gait_toeout.ToeOutGait())
+    for name, ahead in (("mount_toe_in40_left_front0.06", 0.03), ("mount_toe_in40_left_rear0.06", -0.03)):
+        feet = {"left": (np.array([ahead, 0.05, 0.0]), 0.0), "right": (np.array([-ahead, -0.05, 0.0]), 0.0)}
+        out[name] = mounted.best_margin(feet, "left", hip_yaw_deg=(40.0, -40.0))
+    return out
 
 
 def flat_sole_margin(design: body.Design) -> float:

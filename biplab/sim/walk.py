@@ -16,7 +16,7 @@ import numpy as np
 
 import biplab.sim as sim
 from biplab import cli
-from biplab.sim import controllers, walk_to_object, walker as walker_mod, zmp
+from biplab.sim import controllers, gait_toeout, walk_to_object, walker as walker_mod, zmp
 
 REACH_M = walk_to_object.TARGET_REACHED_M
 
@@ -88,6 +88,19 @@ class TargetWatcher:
             self._standing_ticks = 0
 
 
+def default_config(variant: str):
+    """Return the walking configuration a body variant walks with by default: the 10-DOF body the quasi-static
+    toe-out gait (``gait_toeout``), the 12-DOF body the ZMP pattern generator with the online controllers."""
+    return gait_toeout.ToeOutWalkerConfig() if variant == "10dof" else walker_mod.WalkerConfig()
+
+
+def make_walker(config, dt: float, variant: str):
+    """Return the walker for a configuration: the toe-out walker or the pattern-generator walker."""
+    if isinstance(config, gait_toeout.ToeOutWalkerConfig):
+        return gait_toeout.ToeOutWalker(config, dt, variant)
+    return walker_mod.Walker(config, dt, variant)
+
+
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
         max_sim_s: float | None = None, variant: str = walker_mod.DEFAULT_VARIANT, design=None) -> dict:
     """Walk ``strides`` strides toward the (moving) target and return the measurements.
@@ -97,13 +110,13 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     """
     if isinstance(strides, bool) or not isinstance(strides, int) or strides <= 0:
         raise ValueError(f"strides must be a positive integer, got {strides!r}")
-    config = config or walker_mod.WalkerConfig()
+    config = config or default_config(variant)
     env = sim.load(seed=seed, variant=variant, design=design)
     env.reset()
     physics = env.physics
     dt = env.control_timestep()
     n_sub = int(round(dt / physics.model.opt.timestep))
-    walker = walker_mod.Walker(config, dt, variant)
+    walker = make_walker(config, dt, variant)
     walker.reset(physics)
     goal_fn = goal_fn or (lambda p, w: p.object_positions()[p.target_label()][:2])
     max_sim_s = max_sim_s or strides * 2 * config.gait.step_period_s * 4 + 20.0
@@ -191,10 +204,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     try:
-        config = walker_mod.WalkerConfig()
+        config = None  # the variant's default gait
         if args.controllers is not None:
             names = [] if args.controllers.strip() == "none" else [n.strip() for n in args.controllers.split(",")]
-            config = dataclasses.replace(config, controllers=controllers.ControllerConfig.only(*names))
+            config = dataclasses.replace(walker_mod.WalkerConfig(), controllers=controllers.ControllerConfig.only(*names))
         goal_fn = None
         if args.vision:  # the command line composes sim with vision; the sim library never imports vision
             from biplab.experiment.vision_goal import VisionGoal
