@@ -119,3 +119,13 @@ def test_foot_mount_yaw_turns_the_soles_in_the_model_and_is_checked():
             assert math.degrees(math.atan2(x_axis[1], x_axis[0])) == pytest.approx(expected, abs=1e-6)
     with pytest.raises(ValueError, match="foot_mount_yaw_deg"):
         body.Design(foot_mount_yaw_deg=50.0)
+
+
+def test_the_walk_command_walks_the_10dof_body_on_the_toe_out_gait():
+    from biplab.sim import walk
+
+    assert isinstance(walk.default_config("10dof"), gait_toeout.ToeOutWalkerConfig)
+    result = walk.run(1, seed=0, variant="10dof")  # pivots out of the start pose, then two steps toward the target
+    assert result["strides"] == 1 and result["falls"] == 0
+    assert result["controllers"] == []
+    assert result["distance_walked_m"] > 0.1

@@ -262,6 +262,7 @@ class ToeOutGait:
     swing_s: float = 3.0
     land_s: float = 1.0
     key_dt: float = 0.05  # whole-body poses are solved this often and interpolated in between
+    iterations: int = 8  # IK iterations per pose (warm-started from the one before)
     compensate: bool = True  # sag compensation of the servo targets
     pivot_deg: float = 45.0  # from the start pose: both feet turned out this far, sliding, about points ...
     pivot_behind_m: float = 0.09  # ... this far behind their sole centres (the heels then clear each other)
@@ -387,12 +388,13 @@ class ToeOutPlanner:
             feet = pivoted(feet0, g.pivot_deg * b, g.pivot_behind_m)
             mid = 0.5 * (feet["left"][0][:2] + feet["right"][0][:2])
             q = self.ik.solve(q, feet, mid, h0 + (g.height_m - h0) * b, self.yaw, math.radians(g.pitch_deg) * b,
-                              nominal=self.nominal, iterations=8)
+                              nominal=self.nominal, iterations=g.iterations)
             keys.append((q.copy(), {"left": 0.5, "right": 0.5}))
         return keys, feet
 
-    def _solve(self, q, feet, com_xy, iterations=8, height=None, swing=None, nominal=None, w_posture=1e-3):
+    def _solve(self, q, feet, com_xy, iterations=None, height=None, swing=None, nominal=None, w_posture=1e-3):
         g = self.gait
+        iterations = g.iterations if iterations is None else iterations
         return self.ik.solve(q, feet, com_xy, g.height_m if height is None else height, self.yaw,
                              math.radians(g.pitch_deg), nominal=self.nominal if nominal is None else nominal,
                              iterations=iterations, swing=swing, com_hard=swing is not None,

@@ -192,9 +192,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--strides", type=cli.positive_int, default=20, help="strides to walk (two steps each)")
     parser.add_argument("--seed", type=int, default=0, help="root seed of the arena and the target placements")
     parser.add_argument("--variant", default=walker_mod.DEFAULT_VARIANT, choices=sim.body.VARIANTS,
-                        help="body: 12dof (default; adds ankle roll, which lateral balance needs) or 10dof (the "
-                             "paper's body, which does not walk on flat feet; see README and python -m "
-                             "biplab.sim.study)")
+                        help="body: 12dof (default; ankle rolls, the ZMP pattern generator) or 10dof (the paper's "
+                             "body, walking the slow quasi-static toe-out gait of biplab.sim.gait_toeout; see README "
+                             "and python -m biplab.sim.study)")
     parser.add_argument("--controllers", default=None, metavar="NAMES",
                         help="comma-separated online controllers to switch on (default: the config's defaults; "
                              f"'none' for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
