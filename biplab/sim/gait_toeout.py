@@ -641,6 +641,8 @@ class ToeOutWalkerConfig:
     gait: ToeOutGait = ToeOutGait()
     stop_distance_m: float = 0.40  # aim to stop this far from the goal (the reach radius is 0.5 m)
     max_turn_deg: float = 10.0  # heading change per step (the stance hip yaw then stays inside Table 2's 45)
+    deadband_deg: float = 5.0  # goals this close to the heading need no turn
+    min_margin_m: float = 0.012  # a landing must leave the CoM this far inside the landed sole (double support)
     stand_s: float = 1.0  # one standing plan
 
     @property
@@ -714,14 +716,23 @@ class ToeOutWalker:
         self._k += 1
         return np.degrees(ref)
 
+    def _landing(self, stance_pos: np.ndarray, heading: float, length: float, side: float) -> tuple:
+        """Return the swing foot's foothold: ``length`` ahead of the stance sole along ``heading``, the stance width
+        to its side, toed out."""
+        g = self.config.gait
+        c, s = math.cos(heading), math.sin(heading)
+        lateral = side * g.width_m
+        end = np.array([stance_pos[0] + c * length - s * lateral, stance_pos[1] + s * length + c * lateral, 0.0])
+        return end, wrap(heading + side * math.radians(g.toe_out_deg))
+
     def _next(self, physics) -> None:
         cfg, g, planner = self.config, self.config.gait, self._planner
         last = self._ticks[-1]
         feet = measured_feet(planner.m, physics.data.ptr, planner.ik)
         if self.goal is None:
             remaining, bearing = 0.0, 0.0
-        else:
-            delta = np.asarray(self.goal[:2]) - physics.torso_position()[:2]
+        else:  # from the feet's midpoint: the torso sways over each stance foot, the feet do not
+            delta = np.asarray(self.goal[:2]) - 0.5 * (feet["left"][0][:2] + feet["right"][0][:2])
             bearing = wrap(math.atan2(delta[1], delta[0]) - self._heading)
             remaining = float(np.hypot(*delta)) - cfg.stop_distance_m
         if self.goal is None or remaining <= 0.03:
@@ -733,14 +744,21 @@ class ToeOutWalker:
         stance = "left" if swing == "right" else "right"
         side = 1.0 if swing == "left" else -1.0
         turn = max(-math.radians(cfg.max_turn_deg), min(math.radians(cfg.max_turn_deg), bearing))
+        if abs(bearing) < math.radians(cfg.deadband_deg):
+            turn = 0.0
         short = self._first or abs(bearing) > math.radians(30.0) or remaining < g.step_m
         length = g.step_m / 2 if short else g.step_m
-        heading = self._heading + turn
-        c, s = math.cos(heading), math.sin(heading)
-        lateral = side * g.width_m
-        stance_pos = feet[stance][0]
-        end = np.array([stance_pos[0] + c * length - s * lateral, stance_pos[1] + s * length + c * lateral, 0.0])
-        keys, _ = planner.step(self._q, feet, swing, (end, wrap(heading + side * math.radians(g.toe_out_deg))))
+        # The landing decides the next step's lift-off: keep the first (turn, length) after which the CoM can stand
+        # over the landed sole with both feet flat (checked on the model), else walk straight.
+        for turn_i, length_i in ((turn, length), (turn / 2, length), (0.0, length), (0.0, g.step_m / 2)):
+            heading = self._heading + turn_i
+            landing = self._landing(feet[stance][0], heading, length_i, side)
+            trial = dict(feet)
+            trial[swing] = landing
+            if planner.best_margin(trial, swing) >= cfg.min_margin_m:
+                break
+        length = length_i
+        keys, _ = planner.step(self._q, feet, swing, landing)
         self._q = keys[-1][0]
         self._share = keys[-1][1]
         self._heading = heading
