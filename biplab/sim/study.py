@@ -5,17 +5,26 @@ Reruns every configuration tried to make the paper's 10-DOF body (no ankle roll)
 (``gait.GaitConfig``), and the online controllers (``controllers.ControllerConfig``), each walked with
 ``biplab.sim.walk.run`` (ground-truth goal) for a few strides on a few seeds, beside the 12-DOF reference. Each
 configuration reports its falls and its cart-table ZMP-inside ratio per seed. See README, "Two bodies".
+
+Beside them, the quasi-static toe-out gait (``biplab.sim.gait_toeout``) as scripted trials on the raw model: from
+the paper's start pose (both feet pivot out first) or from its toed-out double-support stance, ``2 x --strides``
+straight steps at rest-to-rest speed (no targets, no turning: the walker does not use it yet), each seed perturbing
+the start pose and the landings; with its ablations (no sag compensation, at the default and at stiffer servo gains)
+and parameter variants.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
+
 import sys
 import time
 
+import numpy as np
+
 from biplab import cli
-from biplab.sim import body, controllers, gait, walk, walker
+from biplab.sim import body, controllers, gait, gait_toeout, walk, walker
 
 # Bodies tried. "paper_masses" is the default body (the 12-DOF walker is tuned on it); the others move mass into the
 # torso (battery, computer, camera) and narrow the hips so that the stance hip roll's torso lean carries the CoM
@@ -111,6 +120,82 @@ def configurations() -> list[Configuration]:
     return out
 
 
+@dataclasses.dataclass(frozen=True)
+class ToeOutTrial:
+    """One configuration of the toe-out gait's scripted trial (``gait_toeout.walk_trial``)."""
+
+    name: str
+    gait: tuple = ()  # (field, value) pairs of gait_toeout.ToeOutGait
+    gain_scale: float = 1.0  # every servo's kp, kv and torque limit scaled (a diagnostic: the body's are 1)
+    from_start_pose: bool = False  # start in the paper's start pose (the feet pivot out first), else in the stance
+
+
+def toe_out_trials() -> list[ToeOutTrial]:
+    """Return every toe-out trial configuration tried, in the order they are run."""
+    return [
+        ToeOutTrial("toeout_from_start_pose", from_start_pose=True),
+        ToeOutTrial("toeout_from_start_pose_no_sag_compensation", gait=_items(compensate=False), from_start_pose=True),
+        ToeOutTrial("toeout_default"),
+        ToeOutTrial("toeout_no_sag_compensation", gait=_items(compensate=False)),
+        ToeOutTrial("toeout_no_sag_compensation_gains_x2", gait=_items(compensate=False), gain_scale=2.0),
+        ToeOutTrial("toeout_no_sag_compensation_gains_x4", gait=_items(compensate=False), gain_scale=4.0),
+        ToeOutTrial("toeout_toe_out30", gait=_items(toe_out_deg=30.0)),
+        ToeOutTrial("toeout_lean_back10", gait=_items(pitch_deg=-10.0)),
+        ToeOutTrial("toeout_lean_back20", gait=_items(pitch_deg=-20.0)),
+        ToeOutTrial("toeout_width0.14", gait=_items(width_m=0.14)),
+        ToeOutTrial("toeout_swing2s", gait=_items(swing_s=2.0)),
+    ]
+
+
+def run_toe_out_trial(config: ToeOutTrial, strides: int, seeds: list[int]) -> dict:
+    """Run one toe-out trial configuration on every seed (two steps a stride) and return its falls and ZMP ratios."""
+    gait_config = gait_toeout.ToeOutGait(**dict(config.gait))
+    runs = [gait_toeout.walk_trial(2 * strides, seed, gait_config, gain_scale=config.gain_scale,
+                                   from_start_pose=config.from_start_pose) for seed in seeds]
+    inside = [r["zmp_inside_ratio"] for r in runs]
+    return {
+        "name": config.name,
+        "variant": "10dof",
+        "gait": dict(config.gait),
+        "gain_scale": config.gain_scale,
+        "from_start_pose": config.from_start_pose,
+        "steps": [r["steps"] for r in runs],
+        "falls": [r["falls"] for r in runs],
+        "falls_total": sum(r["falls"] for r in runs),
+        "zmp_inside_ratio": inside,
+        "zmp_inside_min": min(inside),
+        "distance_m": [round(r["distance_m"], 3) for r in runs],
+    }
+
+
+def double_support_margins() -> dict[str, float]:
+    """Return how far inside the left sole (m) the CoM gets with both soles flat, per stance, on the default body.
+
+    The start pose's parallel feet; the same toed out 13 deg about the sole centres (about the most before the heels
+    touch); toed out 40 deg about the heels; toed out 45 deg about points 0.09 m behind the sole centres (what the
+    toe-out gait's start does: both feet pivot, sliding, from the start pose); and the gait's walking stance (left
+    foot 0.10 m ahead, toed out 40 deg, soles 0.16 m apart). A foot can lift quasi-statically only from a stance with
+    a positive margin; each is a local optimum of the IK, so a lower bound.
+    """
+    from biplab.sim import walk_to_object
+
+    planner = gait_toeout.ToeOutPlanner(walk_to_object.build_spec("10dof").compile(), gait_toeout.ToeOutGait())
+    stances = {"start_pose": planner.start_stance(), "start_pose_toe_out13": planner.start_stance(13.0),
+               "start_pose_heel_pivots40": planner.start_stance(40.0, 0.12),
+               "start_pose_pivots45": planner.start_stance(planner.gait.pivot_deg, planner.gait.pivot_behind_m),
+               "toe_out_walking_stance": planner.stance(0.0)}
+    out = {name: planner.best_margin(feet, "left") for name, feet in stances.items()}
+    # The soles' mount turned in 40 deg (body.Design.foot_mount_yaw_deg = -40; hip yaws +-40 keep the soles parallel
+    # to the heading, so the legs' pitch axes are toed out while the feet stay side by side, 10 mm apart): the CoM
+    # gets over the rear sole, not the front one, so a forward step cannot lift its rear foot.
+    mounted = gait_toeout.ToeOutPlanner(
+        walk_to_object.build_spec("10dof", body.Design(foot_mount_yaw_deg=-40.0)).compile(), gait_toeout.ToeOutGait())
+    for name, ahead in (("mount_toe_in40_left_front0.06", 0.03), ("mount_toe_in40_left_rear0.06", -0.03)):
+        feet = {"left": (np.array([ahead, 0.05, 0.0]), 0.0), "right": (np.array([-ahead, -0.05, 0.0]), 0.0)}
+        out[name] = mounted.best_margin(feet, "left", hip_yaw_deg=(40.0, -40.0))
+    return out
+
+
 def flat_sole_margin(design: body.Design) -> float:
     """Return how far the CoM lies inside (+) or outside (-) a flat stance sole's inner edge at the start pose (m).
 
@@ -165,14 +250,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     chosen = [c for c in configurations() if args.only is None or args.only in c.name]
-    if not chosen:
+    trials = [c for c in toe_out_trials() if args.only is None or args.only in c.name]
+    if not chosen and not trials:
         parser.error(f"--only {args.only!r} matches no configuration (see --list)")
     if args.list:
-        print("\n".join(c.name for c in chosen))
+        print("\n".join(c.name for c in [*chosen, *trials]))
         return 0
     t0 = time.perf_counter()
     margins = {name: flat_sole_margin(body.Design(**BODIES[name])) for name in sorted({c.body for c in chosen})}
     rows = [run_configuration(c, args.strides, args.seeds) for c in chosen]
+    trial_rows = [run_toe_out_trial(c, args.strides, args.seeds) for c in trials]
     ten = [r for r in rows if r["variant"] == "10dof"]
     best = min(ten, key=lambda r: (r["falls_total"], -r["zmp_inside_min"])) if ten else None
     result = {
@@ -184,22 +271,34 @@ def main(argv: list[str] | None = None) -> int:
                                                           for r in ten),
         "com_to_flat_sole_inner_edge_m": margins,
         "best_ten_dof": None if best is None else {k: best[k] for k in ("name", "falls", "zmp_inside_ratio")},
+        "double_support_com_margin_m": double_support_margins() if trials else {},
+        "toe_out_trials": len(trial_rows),
+        "toe_out_trials_without_falls_and_zmp_inside_0_95": sum(r["falls_total"] == 0 and r["zmp_inside_min"] >= 0.95
+                                                                for r in trial_rows),
         "wall_s": time.perf_counter() - t0,
         "results": rows,
+        "toe_out_trial_results": trial_rows,
     }
     if args.json:
         cli.print_result(result, True)
     else:
-        width = max(len(r["name"]) for r in rows)
-        for r in rows:
+        width = max(len(r["name"]) for r in [*rows, *trial_rows])
+        for r in [*rows, *trial_rows]:
             ratios = " ".join(f"{x:.3f}" for x in r["zmp_inside_ratio"])
             print(f"{r['name']:<{width}}  falls {r['falls']}  zmp_inside {ratios}")
         for name, margin in margins.items():
             print(f"body {name}: the CoM lies {margin * 1000:+.1f} mm from a flat stance sole's inner edge at the "
                   "start pose (negative: outside the sole)")
-        print(f"{result['ten_dof_without_falls']} of {len(ten)} 10-DOF configurations walked {args.strides} strides "
-              f"on seeds {args.seeds} without a fall; with ZMP inside >= 0.95 as well: "
-              f"{result['ten_dof_without_falls_and_zmp_inside_0_95']}")
+        if rows:
+            print(f"{result['ten_dof_without_falls']} of {len(ten)} 10-DOF configurations walked {args.strides} "
+                  f"strides on seeds {args.seeds} without a fall; with ZMP inside >= 0.95 as well: "
+                  f"{result['ten_dof_without_falls_and_zmp_inside_0_95']}")
+        for name, margin in result["double_support_com_margin_m"].items():
+            print(f"stance {name}: with both soles flat the CoM gets {margin * 1000:+.1f} mm inside the left sole")
+        if trial_rows:
+            print(f"toe-out trials ({2 * args.strides} straight steps, no targets): "
+                  f"{result['toe_out_trials_without_falls_and_zmp_inside_0_95']} of {len(trial_rows)} without a fall "
+                  "and with ZMP inside >= 0.95 on every seed")
     return 0
 
 

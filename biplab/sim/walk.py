@@ -17,7 +17,7 @@ import numpy as np
 
 import biplab.sim as sim
 from biplab import cli
-from biplab.sim import controllers, walker as walker_mod, zmp
+from biplab.sim import controllers, gait_toeout, walker as walker_mod, zmp
 
 
 class RawStepRate:
@@ -95,6 +95,19 @@ class _Measures:
                 "mean_abs_roll_deg": math.degrees(self.roll_sum / n)}
 
 
+def default_config(variant: str):
+    """Return the walking configuration a body variant walks with by default: the 10-DOF body the quasi-static
+    toe-out gait (``gait_toeout``), the 12-DOF body the ZMP pattern generator with the online controllers."""
+    return gait_toeout.ToeOutWalkerConfig() if variant == "10dof" else walker_mod.WalkerConfig()
+
+
+def make_walker(config, dt: float, variant: str):
+    """Return the walker for a configuration: the toe-out walker or the pattern-generator walker."""
+    if isinstance(config, gait_toeout.ToeOutWalkerConfig):
+        return gait_toeout.ToeOutWalker(config, dt, variant)
+    return walker_mod.Walker(config, dt, variant)
+
+
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
         max_sim_s: float | None = None, variant: str = walker_mod.DEFAULT_VARIANT, design=None) -> dict:
     """Walk ``strides`` strides toward the (moving) target and return the measurements.
@@ -104,13 +117,13 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     """
     if isinstance(strides, bool) or not isinstance(strides, int) or strides <= 0:
         raise ValueError(f"strides must be a positive integer, got {strides!r}")
-    config = config or walker_mod.WalkerConfig()
+    config = config or default_config(variant)
     env = sim.load(seed=seed, variant=variant, design=design)
     env.reset()
     physics, task = env.physics, env.task  # the task judges the stops in front of the target and moves it on
     dt = env.control_timestep()
     n_sub = int(round(dt / physics.model.opt.timestep))
-    walker = walker_mod.Walker(config, dt, variant)
+    walker = make_walker(config, dt, variant)
     walker.reset(physics)
     goal_fn = goal_fn or (lambda p, w: p.object_positions()[p.target_label()][:2])
     max_sim_s = max_sim_s or strides * 2 * config.gait.step_period_s * 4 + 20.0
@@ -152,8 +165,9 @@ def parser(prog: str = "python -m biplab.sim.walk", description: str = __doc__.s
     p.add_argument("--strides", type=cli.positive_int, default=20, help="strides to walk (two steps each)")
     p.add_argument("--seed", type=int, default=0, help="root seed of the arena and the target placements")
     p.add_argument("--variant", default=walker_mod.DEFAULT_VARIANT, choices=sim.body.VARIANTS,
-                   help="body: 12dof (default; adds ankle roll, which lateral balance needs) or 10dof (the paper's "
-                        "body, which does not walk on flat feet; see README and python -m biplab.sim.study)")
+                   help="body: 12dof (default; ankle rolls, the ZMP pattern generator) or 10dof (the paper's body, "
+                        "walking the slow quasi-static toe-out gait of biplab.sim.gait_toeout; see README and "
+                        "python -m biplab.sim.study)")
     p.add_argument("--controllers", default=None, metavar="NAMES",
                    help="comma-separated online controllers to switch on (default: the config's defaults; 'none' "
                         f"for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
@@ -161,11 +175,12 @@ def parser(prog: str = "python -m biplab.sim.walk", description: str = __doc__.s
     return p
 
 
-def walker_config(controller_names: str | None) -> walker_mod.WalkerConfig:
-    """The walker's config with the ``--controllers`` selection (None: the defaults); ValueError on a bad name."""
-    config = walker_mod.WalkerConfig()
+def walker_config(controller_names: str | None) -> walker_mod.WalkerConfig | None:
+    """The pattern-generator walker's config with the ``--controllers`` selection; None (no selection): the variant's
+    default gait (``default_config``). ValueError on a bad name."""
     if controller_names is None:
-        return config
+        return None
+    config = walker_mod.WalkerConfig()
     names = [] if controller_names.strip() == "none" else [n.strip() for n in controller_names.split(",")]
     return dataclasses.replace(config, controllers=controllers.ControllerConfig.only(*names))
 
