@@ -10,7 +10,6 @@ MAX_LINES = 60
 # lines; its branch already has run_stride and plan within the limit. Each entry must go once it is no longer long
 # (the test then fails, naming it).
 KNOWN_REMAINING = {
-    "biplab/experiment/loop.py Session.run_stride",  # issue 11 rewrites the loop (110 lines here)
     "biplab/sim/gait.py PatternGenerator.plan",  # issue 11 rewrites the pattern generator (72 lines here)
     "biplab/sim/controllers.py OnlineControllers.step",  # issue 11 adds the touch-down wait in it (66 lines here)
 }

@@ -59,6 +59,26 @@ class _Episode:
     closed: bool = False  # its row has been written (a reached episode stays open, held, until its window ends)
 
 
+@dataclasses.dataclass
+class _Stride:
+    """What one stride accumulates while it runs: its step's plan and episodes, and the rows it will write."""
+
+    phase: str
+    stride: int
+    rec: StrideRecorder | None  # the Rerun trace of the stride (None: not traced)
+    done_legs: set = dataclasses.field(default_factory=set)  # legs that have swung with their agents
+    episodes_rows: list = dataclasses.field(default_factory=list)
+    q_rows: list = dataclasses.field(default_factory=list)
+    det_rows: list = dataclasses.field(default_factory=list)
+    fell: bool = False
+    inside: int = 0  # ticks with the ZMP inside the support polygon
+    ticks: int = 0
+    plan: object = None  # the walker's current step plan
+    plan_tick: int = 0  # ticks into it
+    open_eps: dict = dataclasses.field(default_factory=dict)  # joint -> _Episode
+    schedule: dict = dataclasses.field(default_factory=dict)  # the step's episode windows (empty: not a stride's)
+
+
 class Session:
     """One stride-count setting: an environment, a walker and six fresh agents."""
 
@@ -111,116 +131,155 @@ class Session:
         return float(p[0]), float(p[1]), bool(len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0), com, hull
 
     def run_stride(self, phase: str, stride: int) -> dict:
-        """Walk until each leg has swung once with its agents in charge; write the stride; return its gait row."""
-        physics, walker = self.physics, self.walker
+        """Walk until each leg has swung once with its agents in charge; write the stride; return its gait row.
+
+        Each control tick: the walker's reference (``_reference``), a new step's episode schedule (``_new_step``),
+        the episode windows opening and closing (``_windows``), the agents' increments (``_act``), the physics step
+        and the agents' observations (``_step``), then a fall or a moved target.
+        """
         wall0 = time.perf_counter()
+        st = self._begin_stride(phase, stride)
+        carried, self._carried = self._carried, None
+        while len(st.done_legs) < 2:
+            ref, carried = (carried, None) if carried is not None else (self._reference(), None)
+            if self.walker.plan is not st.plan and self._new_step(st, ref):
+                break  # both legs have swung: this tick belongs to the next stride
+            self._windows(st)
+            goals, decisions = self._act(st, ref)
+            moves = len(self.task.stop_distances)
+            ts, step_no = self._step(st, ref, goals, decisions)
+            if ts.last():
+                self._fell(st, step_no)
+            elif len(self.task.stop_distances) > moves:
+                self._target_moved(st, step_no)
+        return self._end_stride(st, wall0)
+
+    def _begin_stride(self, phase: str, stride: int) -> "_Stride":
         rec = StrideRecorder(self.stride_base + (self.n_strides if phase == "execute" else 0) + stride) \
             if self.tracing else None
         if rec is not None:
             if stride == 1:
-                rec.event(self.step, physics.data.time, f"session {self.n_strides}: {phase} phase begins")
-            rec.event(self.step, physics.data.time, f"session {self.n_strides}: {phase} stride {stride}")
-        done_legs: set[str] = set()
-        episodes_rows, q_rows, det_rows = [], [], []
-        fell_in_stride = False
-        inside = ticks = 0
-        plan, plan_tick, open_eps, schedule = None, 0, {}, {}
-        carried, self._carried = self._carried, None
-        while len(done_legs) < 2:
-            if carried is not None:  # the first tick of a step that began as the last stride ended
-                ref, carried = carried, None
-            else:
-                walker.goal = self._goal()
-                ref = walker(physics)
-            if walker.plan is not plan:  # a new step (or stand) began: schedule the swing leg's episodes
-                self._close(open_eps, phase, stride, episodes_rows, q_rows, fell=False)
-                if plan is not None and plan.swing_leg in schedule.get("legs", ()):
-                    done_legs.add(plan.swing_leg)
-                plan, plan_tick, open_eps = walker.plan, 0, {}
-                schedule = self._schedule(plan, done_legs, walker.step_length)
-                if len(done_legs) == 2:
-                    self._carried = ref  # this tick belongs to the next stride: it is not stepped twice
-                    break
-            for joint, (start_tick, end_tick) in schedule.get("windows", {}).items():
-                if plan_tick == end_tick and joint in open_eps:  # the window is over: back to the pattern
-                    self._close({joint: open_eps[joint]}, phase, stride, episodes_rows, q_rows, fell=False)
-                    del open_eps[joint]
-                if plan_tick == start_tick:
-                    leg = plan.swing_leg
-                    idx = self.joints.index(f"{leg}_{body.RL_DOF[joint]}")
-                    goal = float(plan.joints_deg[end_tick - 1, idx])
-                    start = float(physics.joint_angle_array()[idx])
-                    self.agents[(leg, joint)].begin_episode(start - goal, 0.0, phase)  # goal-relative angle
-                    open_eps[joint] = _Episode(leg, joint, idx, goal, start, time.perf_counter())
-            goals = np.array(ref, dtype=float) if rec is not None else None  # the pattern's reference
-            angles = physics.joint_angle_array()
-            decisions = {}
-            for joint, ep in open_eps.items():
-                if goals is not None:
-                    goals[ep.index] = ep.goal
-                if ep.held is not None:
-                    ref[ep.index] = ep.held
-                    continue
-                d = self.agents[(ep.leg, joint)].act(float(angles[ep.index]) - ep.goal)
-                decisions[joint] = d
-                ref[ep.index] = angles[ep.index] + d.increment_deg
-            self.task.report_standing(walker.standing)
-            moves = len(self.task.stop_distances)
-            ts = self.env.step(ref)
-            step_no = self.step
-            self.step += 1
-            plan_tick += 1
-            ticks += 1
-            zx, zy, zin, com, hull = self._zmp()
-            inside += bool(zin)
-            angles = physics.joint_angle_array()
-            for joint, d in decisions.items():
-                ep = open_eps[joint]
-                tr = self.agents[(ep.leg, joint)].observe(float(angles[ep.index]) - ep.goal)
-                ep.steps.append((len(ep.steps), step_no, physics.data.time, d.state, d.action, tr.next_state,
-                                 float(angles[ep.index]), ep.goal, tr.reward, d.random_value, d.explored,
-                                 tr.q_value, zx, zy, zin))
-                if rec is not None:
-                    ep.q_rows.append(d.q_values)
-                    if d.forced:
-                        rec.event(step_no, physics.data.time, f"stuck rule moved {ep.leg} {joint} on", "WARN")
-                if tr.reached_goal:
-                    ep.held = ep.goal
-                    self._close({joint: ep}, phase, stride, episodes_rows, q_rows, fell=False, keep=open_eps)
-            if rec is not None:
-                rec.tick(step_no, physics, angles, ref, goals, com, (zx, zy), hull)
-            self._detections(phase, stride, step_no, det_rows, rec)
-            if ts.last():  # a fall: end the step's episodes, count it, start again from the start pose
-                self.falls += 1
-                fell_in_stride = True
-                if rec is not None:
-                    rec.event(step_no, physics.data.time, f"fell (fall {self.falls} of this session); reset", "WARN")
-                self._close(open_eps, phase, stride, episodes_rows, q_rows, fell=True)
-                if schedule:  # a stride's step: its joints' episodes end here, opened or not
-                    for joint in schedule["windows"]:
-                        if not any(r["joint"] == joint and r["leg"] == plan.swing_leg for r in episodes_rows):
-                            self._empty_episode(plan.swing_leg, joint, phase, stride, episodes_rows, q_rows)
-                    done_legs.add(plan.swing_leg)
-                self.env.reset()
-                walker.reset(physics)
-                if self.goal_fn is not None:
-                    self.goal_fn.reset()
-                self._prev_vel = physics.center_of_mass_velocity()
-                plan, open_eps, schedule = walker.plan, {}, {}
+                rec.event(self.step, self.physics.data.time, f"session {self.n_strides}: {phase} phase begins")
+            rec.event(self.step, self.physics.data.time, f"session {self.n_strides}: {phase} stride {stride}")
+        return _Stride(phase, stride, rec)
+
+    def _reference(self) -> np.ndarray:
+        """The walker's joint references for this tick, toward the current goal."""
+        self.walker.goal = self._goal()
+        return self.walker(self.physics)
+
+    def _new_step(self, st: "_Stride", ref: np.ndarray) -> bool:
+        """A new step (or stand) began: close the last step's episodes and schedule the swing leg's; True when
+        both legs have now swung (``ref`` is then carried into the next stride, not stepped twice)."""
+        self._close(st.open_eps, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=False)
+        if st.plan is not None and st.plan.swing_leg in st.schedule.get("legs", ()):
+            st.done_legs.add(st.plan.swing_leg)
+        st.plan, st.plan_tick, st.open_eps = self.walker.plan, 0, {}
+        st.schedule = self._schedule(st.plan, st.done_legs, self.walker.step_length)
+        if len(st.done_legs) == 2:
+            self._carried = ref
+            return True
+        return False
+
+    def _windows(self, st: "_Stride") -> None:
+        """Close the episodes whose window ends at this tick (back to the pattern) and open those it starts."""
+        for joint, (start_tick, end_tick) in st.schedule.get("windows", {}).items():
+            if st.plan_tick == end_tick and joint in st.open_eps:
+                self._close({joint: st.open_eps[joint]}, st.phase, st.stride, st.episodes_rows, st.q_rows,
+                            fell=False)
+                del st.open_eps[joint]
+            if st.plan_tick == start_tick:
+                leg = st.plan.swing_leg
+                idx = self.joints.index(f"{leg}_{body.RL_DOF[joint]}")
+                goal = float(st.plan.joints_deg[end_tick - 1, idx])
+                start = float(self.physics.joint_angle_array()[idx])
+                self.agents[(leg, joint)].begin_episode(start - goal, 0.0, st.phase)  # goal-relative angle
+                st.open_eps[joint] = _Episode(leg, joint, idx, goal, start, time.perf_counter())
+
+    def _act(self, st: "_Stride", ref: np.ndarray) -> tuple[np.ndarray | None, dict]:
+        """Each open episode's agent picks its joint's increment into ``ref``; returns the goals (traced runs)
+        and the decisions."""
+        goals = np.array(ref, dtype=float) if st.rec is not None else None  # the pattern's reference
+        angles = self.physics.joint_angle_array()
+        decisions = {}
+        for joint, ep in st.open_eps.items():
+            if goals is not None:
+                goals[ep.index] = ep.goal
+            if ep.held is not None:
+                ref[ep.index] = ep.held
                 continue
-            if len(self.task.stop_distances) > moves:  # the task moved the target on
-                if self.goal_fn is not None:
-                    self.goal_fn.reset()
-                if rec is not None:
-                    dist = self.task.stop_distances[-1]
-                    rec.event(step_no, physics.data.time, f"stopped {dist:.2f} m from the target "
-                              f"({'reached' if dist <= self.task.REACH_M else 'not reached'}); the target moved")
-        gait = self._gait_row(phase, stride, inside / max(ticks, 1), fell_in_stride)
-        for row in episodes_rows:
-            self.iterations[phase].setdefault(row["joint"], []).append(row["iterations"])
-        self.wall[phase] += time.perf_counter() - wall0
-        self.done = (phase, stride)
-        self._write(phase, stride, episodes_rows, q_rows, det_rows, gait, rec)
+            d = self.agents[(ep.leg, joint)].act(float(angles[ep.index]) - ep.goal)
+            decisions[joint] = d
+            ref[ep.index] = angles[ep.index] + d.increment_deg
+        return goals, decisions
+
+    def _step(self, st: "_Stride", ref: np.ndarray, goals, decisions: dict):
+        """Step the physics with ``ref``, let the deciding agents observe where their joints went, record the
+        tick; returns the time step and the tick's number."""
+        physics, rec = self.physics, st.rec
+        self.task.report_standing(self.walker.standing)
+        ts = self.env.step(ref)
+        step_no = self.step
+        self.step += 1
+        st.plan_tick += 1
+        st.ticks += 1
+        zx, zy, zin, com, hull = self._zmp()
+        st.inside += bool(zin)
+        angles = physics.joint_angle_array()
+        for joint, d in decisions.items():
+            ep = st.open_eps[joint]
+            tr = self.agents[(ep.leg, joint)].observe(float(angles[ep.index]) - ep.goal)
+            ep.steps.append((len(ep.steps), step_no, physics.data.time, d.state, d.action, tr.next_state,
+                             float(angles[ep.index]), ep.goal, tr.reward, d.random_value, d.explored,
+                             tr.q_value, zx, zy, zin))
+            if rec is not None:
+                ep.q_rows.append(d.q_values)
+                if d.forced:
+                    rec.event(step_no, physics.data.time, f"stuck rule moved {ep.leg} {joint} on", "WARN")
+            if tr.reached_goal:
+                ep.held = ep.goal
+                self._close({joint: ep}, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=False,
+                            keep=st.open_eps)
+        if rec is not None:
+            rec.tick(step_no, physics, angles, ref, goals, com, (zx, zy), hull)
+        self._detections(st.phase, st.stride, step_no, st.det_rows, rec)
+        return ts, step_no
+
+    def _fell(self, st: "_Stride", step_no: int) -> None:
+        """A fall: end the step's episodes, count it, start again from the start pose."""
+        self.falls += 1
+        st.fell = True
+        if st.rec is not None:
+            st.rec.event(step_no, self.physics.data.time, f"fell (fall {self.falls} of this session); reset", "WARN")
+        self._close(st.open_eps, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=True)
+        if st.schedule:  # a stride's step: its joints' episodes end here, opened or not
+            for joint in st.schedule["windows"]:
+                if not any(r["joint"] == joint and r["leg"] == st.plan.swing_leg for r in st.episodes_rows):
+                    self._empty_episode(st.plan.swing_leg, joint, st.phase, st.stride, st.episodes_rows, st.q_rows)
+            st.done_legs.add(st.plan.swing_leg)
+        self.env.reset()
+        self.walker.reset(self.physics)
+        if self.goal_fn is not None:
+            self.goal_fn.reset()
+        self._prev_vel = self.physics.center_of_mass_velocity()
+        st.plan, st.open_eps, st.schedule = self.walker.plan, {}, {}
+
+    def _target_moved(self, st: "_Stride", step_no: int) -> None:
+        """The task moved the target on: vision forgets the old one; the event log says how the stop went."""
+        if self.goal_fn is not None:
+            self.goal_fn.reset()
+        if st.rec is not None:
+            dist = self.task.stop_distances[-1]
+            st.rec.event(step_no, self.physics.data.time, f"stopped {dist:.2f} m from the target "
+                         f"({'reached' if dist <= self.task.REACH_M else 'not reached'}); the target moved")
+
+    def _end_stride(self, st: "_Stride", wall0: float) -> dict:
+        gait = self._gait_row(st.phase, st.stride, st.inside / max(st.ticks, 1), st.fell)
+        for row in st.episodes_rows:
+            self.iterations[st.phase].setdefault(row["joint"], []).append(row["iterations"])
+        self.wall[st.phase] += time.perf_counter() - wall0
+        self.done = (st.phase, st.stride)
+        self._write(st.phase, st.stride, st.episodes_rows, st.q_rows, st.det_rows, gait, st.rec)
         return gait
 
     def _schedule(self, plan, done_legs: set, step_length: float) -> dict:
