@@ -6,13 +6,9 @@ import ast
 from _package_scan import scan
 
 MAX_LINES = 60
-# Known remaining cases: functions another change (issue 11, the agents owning the swing) is rewriting in these very
-# lines; its branch already has run_stride and plan within the limit. Each entry must go once it is no longer long
-# (the test then fails, naming it).
-KNOWN_REMAINING = {
-    "biplab/sim/gait.py PatternGenerator.plan",  # issue 11 rewrites the pattern generator (72 lines here)
-    "biplab/sim/controllers.py OnlineControllers.step",  # issue 11 adds the touch-down wait in it (66 lines here)
-}
+# Known remaining cases ("path qualified.name"): none. An entry must go once its function is within the limit (the
+# test then fails, naming it).
+KNOWN_REMAINING: frozenset[str] = frozenset()
 
 
 def long_functions(source: str, name: str, limit: int = MAX_LINES) -> list[str]:

@@ -182,6 +182,28 @@ class OnlineControllers:
         """True when the plan has been played to its end."""
         return self.tick_index >= self.plan.n
 
+    def _damp(self, ref: np.ndarray, data, stance: str | None, planned_tilt_rate: float) -> None:
+        """Eq. (2) on the supporting ankles, u_c = u - k_d * rate, from the torso gyro (into ``ref``)."""
+        cfg, gyro = self.config, data.sensordata
+        tilt_rate_error = -gyro[self._gyro] - planned_tilt_rate
+        pitch_rate = gyro[self._gyro + 1]
+        for leg in (("left", "right") if stance is None else (stance,)):
+            ref[self._roll[leg]] = damping_law(ref[self._roll[leg]], -math.degrees(cfg.damping_roll_s),
+                                               tilt_rate_error)
+            ref[self._pitch[leg]] = damping_law(ref[self._pitch[leg]],
+                                                self._sign[leg] * math.degrees(cfg.damping_pitch_s), pitch_rate)
+
+    def _comply(self, ref: np.ndarray, data, swing: str) -> None:
+        """The landing-orientation controller after touch-down: the swing ankle yields to its measured torques
+        (into ``ref``)."""
+        cfg, torque = self.config, data.actuator_force
+        for i, joint in enumerate((self._pitch[swing], self._roll[swing])):
+            tau = -torque[self._actuator[joint]]
+            self._landing[i] = landing_orientation_step(self._landing[i], tau, cfg.landing_damping_nms,
+                                                        cfg.landing_stiffness_nm, self.dt)
+            ref[joint] += math.degrees(self._landing[i])
+        self._since_touch += 1
+
     def step(self, physics) -> np.ndarray:
         """Return the joint references (deg) for this tick and advance the schedule."""
         cfg, plan, data = self.config, self.plan, physics.data
@@ -218,27 +240,14 @@ class OnlineControllers:
                 ref[self._roll[stance]] += cfg.lateral_dcm_deg_per_m * lat
             if cfg.foot_placement and k < plan.land:
                 ref[self._hip_roll[swing]] += cfg.foot_placement_deg_per_m * lat
-        if cfg.damping:  # eq. (2) on the supporting ankles: u_c = u - k_d * rate
-            gyro = data.sensordata
-            tilt_rate_error = -gyro[self._gyro] - plan.tilt_rate[k]
-            pitch_rate = gyro[self._gyro + 1]
-            for leg in (("left", "right") if stance is None else (stance,)):
-                ref[self._roll[leg]] = damping_law(ref[self._roll[leg]], -math.degrees(cfg.damping_roll_s),
-                                                   tilt_rate_error)
-                ref[self._pitch[leg]] = damping_law(ref[self._pitch[leg]],
-                                                    self._sign[leg] * math.degrees(cfg.damping_pitch_s), pitch_rate)
+        if cfg.damping:
+            self._damp(ref, data, stance, plan.tilt_rate[k])
         if swing is not None:
             load = self.sole_load(data, swing)
             if not self._touched and k > (plan.lift + plan.land) // 2 and load > cfg.touch_threshold_n:
                 self._touched, self._since_touch = True, 0
             if cfg.landing_orientation and 0 <= self._since_touch < cfg.landing_window_s / self.dt:
-                torque = data.actuator_force
-                for i, joint in enumerate((self._pitch[swing], self._roll[swing])):
-                    tau = -torque[self._actuator[joint]]
-                    self._landing[i] = landing_orientation_step(self._landing[i], tau, cfg.landing_damping_nms,
-                                                                cfg.landing_stiffness_nm, self.dt)
-                    ref[joint] += math.degrees(self._landing[i])
-                self._since_touch += 1
+                self._comply(ref, data, swing)
             if (cfg.landing_timing and k == plan.land and
                     landing_timing_hold(True, self._touched, self._held * self.dt, cfg.landing_max_hold_s)):
                 self._held += 1

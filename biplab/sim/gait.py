@@ -146,6 +146,18 @@ def other_leg(leg: str) -> str:
     return "left" if leg == "right" else "right"
 
 
+def _stages(n: int, lift: int, land: int, stepping: bool) -> np.ndarray:
+    """The paper's stage (1-5, ``STAGE_NAMES``) of each of a plan's ``n`` ticks; a stand is all stage 1."""
+    stage = np.ones(n, dtype=np.int8)
+    if stepping:
+        k = np.arange(n)
+        stage[(k >= lift // 2)] = 2
+        stage[k >= lift] = 3
+        stage[k >= land - max(1, (land - lift) // 4)] = 4
+        stage[k >= land] = 5
+    return stage
+
+
 def smooth(tau: np.ndarray) -> np.ndarray:
     """Minimum-jerk blend 0 -> 1 over tau in [0, 1]."""
     tau = np.clip(tau, 0.0, 1.0)
@@ -262,20 +274,7 @@ class PatternGenerator:
         n_ds = max(1, int(round(cfg.double_support_ratio * n / 2)))
         lift, land = n_ds, n - n_ds
 
-        ankle = {leg: np.tile([f.x, f.y, body.FOOT_HEIGHT], (n, 1)) for leg, f in feet.items()}
-        foot_yaw = {leg: np.full(n, f.yaw) for leg, f in feet.items()}
-        feet_end = dict(feet)
-        if swing is not None:
-            start = feet[swing]
-            tau = np.clip((np.arange(n) + 1 - lift) / (land - lift), 0.0, 1.0)
-            blend = smooth(tau)
-            dyaw = wrap_angle(landing.yaw - start.yaw)
-            moving = math.hypot(landing.x - start.x, landing.y - start.y) > 1e-4 or abs(dyaw) > 1e-4
-            lift_z = cfg.swing_height_m * np.sin(np.pi * tau) ** 2 if moving else np.zeros(n)
-            ankle[swing] = np.column_stack([start.x + (landing.x - start.x) * blend,
-                                            start.y + (landing.y - start.y) * blend, body.FOOT_HEIGHT + lift_z])
-            foot_yaw[swing] = start.yaw + dyaw * blend
-            feet_end[swing] = landing
+        ankle, foot_yaw, feet_end = self._feet_paths(feet, swing, landing, n, lift, land)
         yaw0, yaw1 = mean_yaw(feet), mean_yaw(feet_end)
         pelvis_yaw = yaw0 + wrap_angle(yaw1 - yaw0) * smooth(t / (n * self.dt))
 
@@ -297,29 +296,51 @@ class PatternGenerator:
         pelvis = np.column_stack([mid_x + forward * c - lateral * s, mid_y + forward * s + lateral * c, pelvis_yaw])
         pitch = np.full(n, math.radians(cfg.torso_pitch_deg))
         joints = self._references(pelvis, tilt, pitch, ankle, foot_yaw)
-        jac_fwd = jac_lat = None
-        if jacobians:
-            eps = 0.005  # m: finite-difference Jacobians for the ZMP compensator's pelvis shifts
-            fwd = np.column_stack([c, s, np.zeros(n)])
-            left = np.column_stack([-s, c, np.zeros(n)])
-            jac_fwd = (self._references(pelvis + eps * fwd, tilt, pitch, ankle, foot_yaw) - joints) / eps
-            if self.sway:
-                jac_lat = (self._references(pelvis, tilt + eps / cfg.torso_lever_m, pitch, ankle, foot_yaw)
-                           - joints) / eps
-            else:
-                jac_lat = (self._references(pelvis + eps * left, np.arctan2(lateral + eps, cfg.hip_height_m), pitch,
-                                            ankle, foot_yaw) - joints) / eps
-
-        stage = np.ones(n, dtype=np.int8)
-        if swing is not None:
-            k = np.arange(n)
-            stage[(k >= lift // 2)] = 2
-            stage[k >= lift] = 3
-            stage[k >= land - max(1, (land - lift) // 4)] = 4
-            stage[k >= land] = 5
+        jac_fwd, jac_lat = self._jacobians(joints, pelvis, tilt, pitch, ankle, foot_yaw, lateral) if jacobians \
+            else (None, None)
+        stage = _stages(n, lift, land, swing is not None)
         return StepPlan(swing, joints, jac_fwd, jac_lat, stage, zmp, com, dcm, pelvis,
                         np.gradient(tilt, self.dt) if n > 1 else np.zeros(n), np.column_stack([mid_x, mid_y]),
                         com_lateral if self.sway else lateral, com_lateral, lift, land, feet_end)
+
+    def _feet_paths(self, feet: dict, swing: str | None, landing: Foot | None, n: int, lift: int,
+                    land: int) -> tuple[dict, dict, dict]:
+        """Each ankle's path (n, 3) and yaw (n,) over the plan, and the footholds after it: the stance foot stays,
+        the swing foot blends from its foothold to the landing between ``lift`` and ``land``, raised by
+        ``swing_height_m`` at mid-swing when it moves."""
+        ankle = {leg: np.tile([f.x, f.y, body.FOOT_HEIGHT], (n, 1)) for leg, f in feet.items()}
+        foot_yaw = {leg: np.full(n, f.yaw) for leg, f in feet.items()}
+        feet_end = dict(feet)
+        if swing is not None:
+            start = feet[swing]
+            tau = np.clip((np.arange(n) + 1 - lift) / (land - lift), 0.0, 1.0)
+            blend = smooth(tau)
+            dyaw = wrap_angle(landing.yaw - start.yaw)
+            moving = math.hypot(landing.x - start.x, landing.y - start.y) > 1e-4 or abs(dyaw) > 1e-4
+            lift_z = self.config.swing_height_m * np.sin(np.pi * tau) ** 2 if moving else np.zeros(n)
+            ankle[swing] = np.column_stack([start.x + (landing.x - start.x) * blend,
+                                            start.y + (landing.y - start.y) * blend, body.FOOT_HEIGHT + lift_z])
+            foot_yaw[swing] = start.yaw + dyaw * blend
+            feet_end[swing] = landing
+        return ankle, foot_yaw, feet_end
+
+    def _jacobians(self, joints: np.ndarray, pelvis: np.ndarray, tilt: np.ndarray, pitch: np.ndarray, ankle: dict,
+                   foot_yaw: dict, lateral: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Finite-difference Jacobians of the references for the ZMP compensator's pelvis shifts (deg/m): forward,
+        and to the left (sway: through the lean)."""
+        cfg, n = self.config, len(joints)
+        c, s = np.cos(pelvis[:, 2]), np.sin(pelvis[:, 2])
+        eps = 0.005  # m
+        fwd = np.column_stack([c, s, np.zeros(n)])
+        left = np.column_stack([-s, c, np.zeros(n)])
+        jac_fwd = (self._references(pelvis + eps * fwd, tilt, pitch, ankle, foot_yaw) - joints) / eps
+        if self.sway:
+            jac_lat = (self._references(pelvis, tilt + eps / cfg.torso_lever_m, pitch, ankle, foot_yaw)
+                       - joints) / eps
+        else:
+            jac_lat = (self._references(pelvis + eps * left, np.arctan2(lateral + eps, cfg.hip_height_m), pitch,
+                                        ankle, foot_yaw) - joints) / eps
+        return jac_fwd, jac_lat
 
     def _references(self, pelvis: np.ndarray, tilt: np.ndarray, pitch: np.ndarray, ankle: dict,
                     foot_yaw: dict) -> np.ndarray:
