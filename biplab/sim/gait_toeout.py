@@ -95,88 +95,121 @@ class WholeBodyIK:
 
         ``feet``: leg -> (sole centre xyz, yaw) for every foot whose sole is placed (flat at that yaw).
         ``pelvis_pitch``: the torso's forward pitch (rad; negative leans it back).
+
+        Each iteration linearises the tasks at the current pose: the planted feet (and, with ``com_hard``, the CoM)
+        are equality constraints, everything else a weighted least-squares cost; the step is solved under the
+        joint ranges and integrated.
         """
         q = np.array(qpos, dtype=float)
-        m, d = self.m, self.d
-        nv = self.nv
         target_rot = rot_z(pelvis_yaw) @ rot_y(pelvis_pitch)
         for _ in range(iterations):
             self.set(q)
             hard_rows, hard_res = [], []
             for leg, (pos, yaw) in feet.items():
-                sid = self.sole[leg]
-                mj.mj_jacSite(m, d, self._jp, self._jr, sid)
-                hard_rows += [self._jp.copy(), self._jr.copy()]
-                hard_res += [np.asarray(pos) - d.site_xpos[sid],
-                             orientation_error(d.site_xmat[sid].reshape(3, 3), rot_z(yaw))]
+                jac, err = self._sole_task(leg, pos, yaw)
+                hard_rows += jac
+                hard_res += err
             rows, res, wts = [], [], []
             for leg, (pos, yaw) in (swing or {}).items():  # the swing foot: a soft pose task
-                sid = self.sole[leg]
-                mj.mj_jacSite(m, d, self._jp, self._jr, sid)
-                rows += [self._jp.copy(), self._jr.copy()]
-                res += [np.asarray(pos) - d.site_xpos[sid],
-                        orientation_error(d.site_xmat[sid].reshape(3, 3), rot_z(yaw))]
+                jac, err = self._sole_task(leg, pos, yaw)
+                rows += jac
+                res += err
                 wts += [np.full(3, w_swing), np.full(3, w_swing * w_swing_tilt)]
             if com_xy is not None:
-                jc = np.zeros((3, nv))
-                mj.mj_jacSubtreeCom(m, d, jc, self.torso)
+                jac, err = self._com_task(com_xy)
                 if com_hard:
-                    hard_rows.append(jc[:2])
-                    hard_res.append(np.asarray(com_xy) - d.subtree_com[self.torso, :2])
+                    hard_rows.append(jac)
+                    hard_res.append(err)
                 else:
-                    rows.append(jc[:2])
-                    res.append(np.asarray(com_xy) - d.subtree_com[self.torso, :2])
+                    rows.append(jac)
+                    res.append(err)
                     wts.append(np.full(2, w_com))
-            mj.mj_jacBody(m, d, self._jp, self._jr, self.torso)
-            rows.append(self._jp[2:3].copy())
-            res.append(np.array([pelvis_z - d.xpos[self.torso, 2]]))
-            wts.append(np.array([w_height]))
-            rot = d.xmat[self.torso].reshape(3, 3)
-            err = orientation_error(rot, target_rot)
-            lateral = rot[:, 1]  # pitch about the pelvis's lateral axis; yaw about world z; roll left free
-            rows += [(np.array([0.0, 0.0, 1.0]) @ self._jr)[None], (lateral @ self._jr)[None]]
-            res += [np.array([err[2]]), np.array([lateral @ err])]
-            wts += [np.array([w_orient]), np.array([w_orient])]
-            J = np.vstack(rows)
-            r = np.concatenate(res)
-            w = np.concatenate(wts)
-            H = (J * w[:, None]).T @ J + damping * np.eye(nv)
-            g = (J * w[:, None]).T @ r
-            if nominal is not None:
-                H[self.vadr, self.vadr] += w_posture
-                g[self.vadr] += w_posture * (nominal - q[self.qadr])
-            A = np.vstack(hard_rows) if hard_rows else np.zeros((0, nv))
+            jac, err, weight = self._pelvis_tasks(pelvis_z, target_rot, w_height, w_orient)
+            rows += jac
+            res += err
+            wts += weight
+            H, g = self._normal_equations(q, rows, res, wts, nominal, w_posture, damping)
+            A = np.vstack(hard_rows) if hard_rows else np.zeros((0, self.nv))
             b = np.concatenate(hard_res) if hard_res else np.zeros(0)
-            joints = q[self.qadr]
-            free = np.ones(nv, bool)
-            # The planted feet are equality constraints (KKT system); the rest is weighted least squares. Active
-            # set: a joint at a bound whose step would push it further out is frozen and the step solved again.
-            for _ in range(len(self.hinges)):
-                dq = np.zeros(nv)
-                idx = np.flatnonzero(free)
-                k = len(b)
-                kkt = np.zeros((len(idx) + k, len(idx) + k))
-                kkt[:len(idx), :len(idx)] = H[np.ix_(idx, idx)]
-                kkt[:len(idx), len(idx):] = A[:, idx].T
-                kkt[len(idx):, :len(idx)] = A[:, idx]
-                kkt[len(idx):, len(idx):] = -1e-8 * np.eye(k)
-                sol = np.linalg.solve(kkt, np.concatenate([g[idx], b]))
-                dq[idx] = sol[:len(idx)]
-                step = dq[self.vadr]
-                out = ((joints <= self.lo + 1e-9) & (step < 0)) | ((joints >= self.hi - 1e-9) & (step > 0))
-                if not np.any(out & free[self.vadr]):
-                    break
-                free[self.vadr[out]] = False
-            step = dq[self.vadr]  # keep a step inside the ranges by scaling it (the base moves with it)
-            room = np.where(step > 1e-12, (self.hi - joints) / np.maximum(step, 1e-12),
-                            np.where(step < -1e-12, (self.lo - joints) / np.minimum(step, -1e-12), np.inf))
-            scale = float(np.min(room))
-            if scale < 1.0:
-                dq *= max(scale, 0.0)
-            mj.mj_integratePos(m, q, dq, 1.0)
+            dq = self._constrained_step(q, H, g, A, b)
+            mj.mj_integratePos(self.m, q, dq, 1.0)
             q[self.qadr] = np.clip(q[self.qadr], self.lo, self.hi)
         self.set(q)
         return q
+
+    def _sole_task(self, leg: str, pos: np.ndarray, yaw: float) -> tuple[list, list]:
+        """Return the Jacobian rows ([translation, rotation]) and residuals ([position, orientation]) that put
+        ``leg``'s sole centre at ``pos``, flat at ``yaw``, in the posed copy."""
+        sid = self.sole[leg]
+        mj.mj_jacSite(self.m, self.d, self._jp, self._jr, sid)
+        return ([self._jp.copy(), self._jr.copy()],
+                [np.asarray(pos) - self.d.site_xpos[sid],
+                 orientation_error(self.d.site_xmat[sid].reshape(3, 3), rot_z(yaw))])
+
+    def _com_task(self, com_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return the Jacobian rows and residual that put the CoM's floor projection at ``com_xy``."""
+        jc = np.zeros((3, self.nv))
+        mj.mj_jacSubtreeCom(self.m, self.d, jc, self.torso)
+        return jc[:2], np.asarray(com_xy) - self.d.subtree_com[self.torso, :2]
+
+    def _pelvis_tasks(self, pelvis_z: float, target_rot: np.ndarray, w_height: float,
+                      w_orient: float) -> tuple[list, list, list]:
+        """Return the rows, residuals and weights of the pelvis tasks: its height, its yaw about world z and its
+        pitch about its own lateral axis (its roll is left free: that is what carries the CoM sideways)."""
+        d = self.d
+        mj.mj_jacBody(self.m, d, self._jp, self._jr, self.torso)
+        rot = d.xmat[self.torso].reshape(3, 3)
+        err = orientation_error(rot, target_rot)
+        lateral = rot[:, 1]
+        rows = [self._jp[2:3].copy(), (np.array([0.0, 0.0, 1.0]) @ self._jr)[None], (lateral @ self._jr)[None]]
+        res = [np.array([pelvis_z - d.xpos[self.torso, 2]]), np.array([err[2]]), np.array([lateral @ err])]
+        return rows, res, [np.array([w_height]), np.array([w_orient]), np.array([w_orient])]
+
+    def _normal_equations(self, q: np.ndarray, rows: list, res: list, wts: list, nominal: np.ndarray | None,
+                          w_posture: float, damping: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return the damped, weighted least-squares system (H, g) of the soft tasks (H dq = g at the optimum),
+        with the weak pull toward ``nominal`` joint angles when one is given."""
+        J = np.vstack(rows)
+        r = np.concatenate(res)
+        w = np.concatenate(wts)
+        H = (J * w[:, None]).T @ J + damping * np.eye(self.nv)
+        g = (J * w[:, None]).T @ r
+        if nominal is not None:
+            H[self.vadr, self.vadr] += w_posture
+            g[self.vadr] += w_posture * (nominal - q[self.qadr])
+        return H, g
+
+    def _constrained_step(self, q: np.ndarray, H: np.ndarray, g: np.ndarray, A: np.ndarray,
+                          b: np.ndarray) -> np.ndarray:
+        """Return the step dq that minimises the soft cost subject to A dq = b (a KKT system) and stays inside the
+        joint ranges: a joint at a bound whose step would push it further out is frozen and the step solved again
+        (active set); what remains outside is scaled back (the base moves with it)."""
+        nv = self.nv
+        joints = q[self.qadr]
+        free = np.ones(nv, bool)
+        for _ in range(len(self.hinges)):
+            dq = np.zeros(nv)
+            idx = np.flatnonzero(free)
+            k = len(b)
+            kkt = np.zeros((len(idx) + k, len(idx) + k))
+            kkt[:len(idx), :len(idx)] = H[np.ix_(idx, idx)]
+            kkt[:len(idx), len(idx):] = A[:, idx].T
+            kkt[len(idx):, :len(idx)] = A[:, idx]
+            kkt[len(idx):, len(idx):] = -1e-8 * np.eye(k)
+            sol = np.linalg.solve(kkt, np.concatenate([g[idx], b]))
+            dq[idx] = sol[:len(idx)]
+            step = dq[self.vadr]
+            out = ((joints <= self.lo + 1e-9) & (step < 0)) | ((joints >= self.hi - 1e-9) & (step > 0))
+            if not np.any(out & free[self.vadr]):
+                break
+            free[self.vadr[out]] = False
+        step = dq[self.vadr]
+        room = np.where(step > 1e-12, (self.hi - joints) / np.maximum(step, 1e-12),
+                        np.where(step < -1e-12, (self.lo - joints) / np.minimum(step, -1e-12), np.inf))
+        scale = float(np.min(room))
+        if scale < 1.0:
+            dq *= max(scale, 0.0)
+        return dq
 
     def sole_margin(self, leg: str, point: np.ndarray | None = None) -> float:
         """Return the signed distance (m) of ``point`` (default the CoM) inside the sole rectangle of ``leg``."""
@@ -405,80 +438,110 @@ class ToeOutPlanner:
         """Return the key poses [(qpos, share)] of one step and the footholds after it.
 
         Double support: the CoM toward the stance sole's centre (as far as the flat feet allow), then the load onto
-        the stance leg; single support: the swing foot up, forward with an outward detour and turned parallel to
-        the heading while it passes the stance heel, turned out again and put down at ``landing``.
+        the stance leg; single support: the swing foot up, forward with an outward detour past the stance heel
+        (keeping its toe-out) and put down at ``landing``, while the CoM, the posture and the pelvis yaw move to
+        those of the pose the step ends in. Sets ``margin_at_lift`` and ``margin_at_land`` (the planned CoM margins
+        inside the stance sole).
         """
-        g, ik = self.gait, self.ik
+        g = self.gait
         stance = "left" if swing == "right" else "right"
         n = lambda seconds: max(1, int(round(seconds / g.key_dt)))
-        keys = []
-        s_pos, r_pos = feet[stance][0], feet[swing][0]
-        # The posture the shift is drawn toward: solved afresh from the nominal stance for these feet with the CoM
-        # over the stance sole (the pose a step ends in is another, poorer, local optimum of the same tasks).
-        ref = self._solve(self.initial(feet), feet, s_pos[:2], iterations=40)[self.ik.qadr].copy()
-        ik.set(q)
-        c0 = ik.com()[:2].copy()
-        span = s_pos[:2] - r_pos[:2]
-        h0 = float(ik.d.xpos[ik.torso, 2])
-        for i in range(1, n(g.shift_s) + 1):
-            b = _smooth(i / n(g.shift_s))
-            q = self._solve(q, feet, c0 + (s_pos[:2] - c0) * b, nominal=ref, w_posture=0.02 * b,
-                            height=h0 + (g.height_m - h0) * b)
-            along = float(np.clip((ik.com()[:2] - r_pos[:2]) @ span / (span @ span), 0.0, 1.0))
-            keys.append((q.copy(), {stance: along, swing: 1.0 - along}))
-        self.margin_at_lift = ik.sole_margin(stance)
-        com_lift = ik.com()[:2].copy()
-        height = float(ik.d.xpos[ik.torso, 2])  # single support keeps the height double support reached
+        keys, com_lift, height = self._shift(q, feet, stance, swing, n(g.shift_s))
+        q = keys[-1][0]
         last = keys[-1][1][stance]
-        for i in range(1, n(g.unload_s) + 1):
+        for i in range(1, n(g.unload_s) + 1):  # the load onto the stance leg (the servo targets follow)
             a = last + (1.0 - last) * _smooth(i / n(g.unload_s))
             keys.append((q.copy(), {stance: a, swing: 1.0 - a}))
         start_pos, start_yaw = feet[swing]
         end_pos, end_yaw = landing
-        side = 1.0 if swing == "left" else -1.0
         heading = feet[stance][1] + wrap(end_yaw - feet[stance][1]) / 2  # both feet toed out as much about it
         yaw0 = self.yaw
-        new_feet = dict(feet)
-        new_feet[swing] = (np.asarray(end_pos, float), end_yaw)
-        # Where the step must end: a double-support pose on the new footholds with the CoM still as far over the
-        # stance sole as flat feet allow (the landing foot must be reachable from single support, and the next
-        # shift starts from there); single support moves the CoM and the posture toward it.
-        self.yaw = heading
-        land_ref = self._solve(self.initial(new_feet), new_feet, s_pos[:2], iterations=40)
-        self.yaw = yaw0
-        ik.set(land_ref)
-        com_land = ik.com()[:2].copy()
-        self.margin_at_land = ik.sole_margin(stance)
-        land_joints = land_ref[ik.qadr].copy()
+        new_feet, land_ref, com_land = self._landing_pose(feet, stance, swing, landing, heading)
+        land_joints = land_ref[self.ik.qadr].copy()
+        planted = {stance: feet[stance]}
         for i in range(1, n(g.lift_s) + 1):
-            up = {stance: feet[stance], swing: (start_pos + np.array([0.0, 0.0, g.lift_m * _smooth(i / n(g.lift_s))]),
-                                                start_yaw)}
-            q = self._solve(q, {stance: feet[stance]}, com_lift, height=height, swing={swing: up[swing]})
+            up = (start_pos + np.array([0.0, 0.0, g.lift_m * _smooth(i / n(g.lift_s))]), start_yaw)
+            q = self._solve(q, planted, com_lift, height=height, swing={swing: up})
             keys.append((q.copy(), {stance: 1.0}))
         for i in range(1, n(g.swing_s) + 1):
-            # Out over the first quarter, past the stance foot's heel (the swing leg keeps its toe-out: turned
-            # parallel to the heading it would need hip adduction under the rolled pelvis), then in and down.
             s = i / n(g.swing_s)
-            out = _smooth(4 * s) if s < 0.5 else _smooth(4 * (1 - s))
-            pos = start_pos + (end_pos - start_pos) * _smooth((s - 0.15) / 0.7)
-            lateral = -(pos[0] - s_pos[0]) * math.sin(heading) + (pos[1] - s_pos[1]) * math.cos(heading)
-            extra = max(0.0, g.width_m + g.pass_out_m - side * lateral) * out  # as far out as the detour wants
-            pos = pos + np.array([-side * extra * math.sin(heading), side * extra * math.cos(heading), g.lift_m])
+            pos = self._swing_path(s, start_pos, end_pos, feet[stance][0], heading, swing)
             yaw = start_yaw + (end_yaw - start_yaw) * _smooth(s)
             b = _smooth(s)
             self.yaw = yaw0 + wrap(heading - yaw0) * b
-            q = self._solve(q, {stance: feet[stance]}, com_lift + (com_land - com_lift) * b,
+            q = self._solve(q, planted, com_lift + (com_land - com_lift) * b,
                             height=height + (float(land_ref[2]) - height) * b, swing={swing: (pos, yaw)},
                             nominal=land_joints, w_posture=1e-3 + 0.02 * b)
             keys.append((q.copy(), {stance: 1.0}))
         for i in range(1, n(g.land_s) + 1):
             b = _smooth(i / n(g.land_s))
-            z = g.lift_m * (1.0 - b) - g.press_m * b
+            z = g.lift_m * (1.0 - b) - g.press_m * b  # down, and pressed a little into the compliant floor
             down = (end_pos + np.array([0.0, 0.0, z]), end_yaw)
-            q = self._solve(q, {stance: feet[stance]}, com_land, height=float(land_ref[2]), swing={swing: down},
+            q = self._solve(q, planted, com_land, height=float(land_ref[2]), swing={swing: down},
                             nominal=land_joints, w_posture=0.02)
             keys.append((q.copy(), {stance: 1.0}))
         return keys, new_feet
+
+    def _shift(self, q: np.ndarray, feet: dict, stance: str, swing: str,
+               n_keys: int) -> tuple[list, np.ndarray, float]:
+        """Return the double-support shift's ``n_keys`` key poses (the CoM toward the stance sole's centre, the
+        load shared by how far along the feet the CoM is), the CoM at lift-off and the pelvis height reached (which
+        single support keeps). Sets ``margin_at_lift``."""
+        g, ik = self.gait, self.ik
+        s_pos, r_pos = feet[stance][0], feet[swing][0]
+        # The posture the shift is drawn toward: solved afresh from the nominal stance for these feet with the CoM
+        # over the stance sole (the pose a step ends in is another, poorer, local optimum of the same tasks).
+        ref = self._solve(self.initial(feet), feet, s_pos[:2], iterations=40)[ik.qadr].copy()
+        ik.set(q)
+        c0 = ik.com()[:2].copy()
+        span = s_pos[:2] - r_pos[:2]
+        h0 = float(ik.d.xpos[ik.torso, 2])
+        keys = []
+        for i in range(1, n_keys + 1):
+            b = _smooth(i / n_keys)
+            q = self._solve(q, feet, c0 + (s_pos[:2] - c0) * b, nominal=ref, w_posture=0.02 * b,
+                            height=h0 + (g.height_m - h0) * b)
+            along = float(np.clip((ik.com()[:2] - r_pos[:2]) @ span / (span @ span), 0.0, 1.0))
+            keys.append((q.copy(), {stance: along, swing: 1.0 - along}))
+        self.margin_at_lift = ik.sole_margin(stance)
+        return keys, ik.com()[:2].copy(), float(ik.d.xpos[ik.torso, 2])
+
+    def _landing_pose(self, feet: dict, stance: str, swing: str, landing: tuple,
+                      heading: float) -> tuple[dict, np.ndarray, np.ndarray]:
+        """Return the footholds after the step, the pose the step ends in and its CoM (xy); sets ``margin_at_land``
+        and the nominal posture (``initial``).
+
+        That pose is double support on the new footholds, the pelvis at ``heading``, with the CoM still as far
+        over the stance sole as flat feet allow: the landing foot must be reachable from single support, and the
+        next shift starts from there; single support moves the CoM and the posture toward it.
+        """
+        ik = self.ik
+        end_pos, end_yaw = landing
+        new_feet = dict(feet)
+        new_feet[swing] = (np.asarray(end_pos, float), end_yaw)
+        yaw0 = self.yaw
+        self.yaw = heading
+        land_ref = self._solve(self.initial(new_feet), new_feet, feet[stance][0][:2], iterations=40)
+        self.yaw = yaw0
+        ik.set(land_ref)
+        com_land = ik.com()[:2].copy()
+        self.margin_at_land = ik.sole_margin(stance)
+        return new_feet, land_ref, com_land
+
+    def _swing_path(self, s: float, start_pos: np.ndarray, end_pos: np.ndarray, stance_pos: np.ndarray,
+                    heading: float, swing: str) -> np.ndarray:
+        """Return the swing sole's centre at swing progress ``s`` in (0, 1]: from ``start_pos`` to ``end_pos`` at the
+        lift height, out over the first quarter to ``width_m + pass_out_m`` beside the stance sole (measured
+        across ``heading``) while it passes the stance foot's heel, then back in. The swing leg keeps its toe-out:
+        turned parallel to the heading it would need hip adduction under the rolled pelvis."""
+        g = self.gait
+        side = 1.0 if swing == "left" else -1.0
+        out = _smooth(4 * s) if s < 0.5 else _smooth(4 * (1 - s))
+        pos = start_pos + (end_pos - start_pos) * _smooth((s - 0.15) / 0.7)
+        lateral = -(pos[0] - stance_pos[0]) * math.sin(heading) + (pos[1] - stance_pos[1]) * math.cos(heading)
+        extra = max(0.0, g.width_m + g.pass_out_m - side * lateral) * out  # as far out as the detour wants
+        return pos + np.array([-side * extra * math.sin(heading), side * extra * math.cos(heading), g.lift_m])
+
     def phase_of(self, key: int) -> str:
         """Return the phase name of a step's key index."""
         g = self.gait
@@ -521,6 +584,95 @@ def smooth_targets(keys: np.ndarray, per_key: int, window: int = 9) -> np.ndarra
     return out[:n]
 
 
+class _TrialPlayback:
+    """Plays key poses through the servos of a raw model, tick by tick, watching for a fall and tallying the ticks
+    whose cart-table ZMP (eq. 3) lies inside the hull of the feet's floor contacts (and the phases of those
+    outside)."""
+
+    CONTROL_DT = 0.01  # s, one servo-target tick
+    SUBSTEPS = 10  # physics steps per tick
+
+    def __init__(self, model: mj.MjModel, data: mj.MjData, planner: ToeOutPlanner, per_key: int) -> None:
+        self.model, self.data, self.planner, self.per_key = model, data, planner, per_key
+        self.lo, self.hi = model.jnt_range[planner.ik.hinges, 0], model.jnt_range[planner.ik.hinges, 1]
+        self.torso, self.floor = model.body("torso").id, model.geom("floor").id
+        self.feet_geoms = {model.geom("left_foot").id, model.geom("right_foot").id}
+        self.inside, self.ticks, self.outside = 0, 0, {}
+        self.prev_vel, self.prev_target = None, data.ctrl.copy()
+
+    def play(self, keys: list, phase_of) -> int | None:
+        """Play key poses [(qpos, share)], smoothed on from the last target; return the key index at a fall (the
+        torso below ``FALL_HEIGHT`` or anything but a foot touching the floor), else None. ``phase_of`` names the
+        phase of a key index."""
+        model, data, torso = self.model, self.data, self.torso
+        targets = np.vstack([self.prev_target, self.planner.targets(keys)])
+        for k, ref in enumerate(smooth_targets(targets, self.per_key)):
+            key = min(k // self.per_key, len(keys) - 1)
+            data.ctrl[:] = np.clip(ref, self.lo, self.hi)
+            mj.mj_step(model, data, self.SUBSTEPS)
+            mj.mj_subtreeVel(model, data)
+            vel = data.subtree_linvel[torso].copy()
+            if self.prev_vel is not None:
+                ok = self._zmp_inside((vel - self.prev_vel) / self.CONTROL_DT)
+                self.inside += ok
+                self.ticks += 1
+                if not ok:
+                    where = phase_of(key)
+                    self.outside[where] = self.outside.get(where, 0) + 1
+            self.prev_vel = vel
+            if data.xpos[torso, 2] < FALL_HEIGHT or self._body_on_floor():
+                return key
+        self.prev_target = targets[-1]
+        return None
+
+    def _zmp_inside(self, com_acc: np.ndarray) -> bool:
+        """Return whether the cart-table ZMP of the CoM's acceleration lies inside the hull of the feet's loaded
+        floor contacts (False with fewer than three)."""
+        from biplab.sim import zmp
+
+        model, data, f6 = self.model, self.data, np.zeros(6)
+        p = zmp.cart_table_zmp(data.subtree_com[self.torso], com_acc)
+        pts = []
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if self.floor in (c.geom1, c.geom2) and {c.geom1, c.geom2} & self.feet_geoms:
+                mj.mj_contactForce(model, data, i, f6)
+                if f6[0] > 0:
+                    pts.append(c.pos[:2].copy())
+        hull = zmp.convex_hull(np.array(pts)) if pts else np.zeros((0, 2))
+        return len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0.0
+
+    def _body_on_floor(self) -> bool:
+        """Return whether anything but a foot touches the floor."""
+        data = self.data
+        return any(self.floor in (data.contact[i].geom1, data.contact[i].geom2)
+                   and not ({data.contact[i].geom1, data.contact[i].geom2} & self.feet_geoms)
+                   for i in range(data.ncon))
+
+
+def _trial_start(model: mj.MjModel, planner: ToeOutPlanner, q: np.ndarray, rng: np.random.Generator) -> mj.MjData:
+    """Return the trial's initial state: at rest in ``q`` with the joint angles perturbed (0.3 deg), just above the
+    floor, the servos holding ``q`` (sag-compensated, both feet loaded)."""
+    lo, hi = model.jnt_range[planner.ik.hinges, 0], model.jnt_range[planner.ik.hinges, 1]
+    data = mj.MjData(model)
+    data.qpos[:] = q
+    data.qpos[planner.ik.qadr] += np.radians(rng.normal(0.0, 0.3, 10))
+    data.qpos[2] += 0.001
+    data.ctrl[:] = np.clip(planner.targets([(q, {"left": 0.5, "right": 0.5})])[0], lo, hi)
+    mj.mj_forward(model, data)
+    return data
+
+
+def _straight_landing(gait: ToeOutGait, feet: dict, swing: str, length: float, rng: np.random.Generator) -> tuple:
+    """Return the swing foot's foothold for a straight step: ``length`` ahead of the stance sole, half the stance
+    width to its own side of the mid-plane, toed out, perturbed by 5 mm."""
+    stance = "left" if swing == "right" else "right"
+    side = 1.0 if swing == "left" else -1.0
+    end = np.array([feet[stance][0][0] + length, side * gait.width_m / 2, 0.0])
+    end[:2] += rng.normal(0.0, 0.005, 2)
+    return end, side * math.radians(gait.toe_out_deg)
+
+
 def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, gain_scale: float = 1.0,
                design: body.Design | None = None, from_start_pose: bool = False) -> dict:
     """Walk ``steps`` quasi-static toe-out steps straight ahead on the raw model and measure them.
@@ -532,7 +684,7 @@ def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, g
     10 ms ticks whose cart-table ZMP (eq. 3) lies inside the contact hull (and the phases of those outside), the
     planned CoM margins at lift-off and at landing, and where it fell.
     """
-    from biplab.sim import walk_to_object, zmp
+    from biplab.sim import walk_to_object
 
     gait = gait or ToeOutGait()
     rng = np.random.default_rng(seed)
@@ -546,74 +698,24 @@ def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, g
     else:
         feet = planner.stance(0.0)
         q = planner.initial(feet)
-    lo, hi = model.jnt_range[planner.ik.hinges, 0], model.jnt_range[planner.ik.hinges, 1]
-    data = mj.MjData(model)
-    data.qpos[:] = q
-    data.qpos[planner.ik.qadr] += np.radians(rng.normal(0.0, 0.3, 10))
-    data.qpos[2] += 0.001
-    data.ctrl[:] = np.clip(planner.targets([(q, {"left": 0.5, "right": 0.5})])[0], lo, hi)
-    mj.mj_forward(model, data)
-    torso, floor = model.body("torso").id, model.geom("floor").id
-    feet_geoms = {model.geom("left_foot").id, model.geom("right_foot").id}
-    control_dt, sub = 0.01, 10
-    per_key = int(round(gait.key_dt / control_dt))
-    state = {"inside": 0, "ticks": 0, "prev_vel": None, "prev_target": data.ctrl.copy(), "outside": {}}
-
-    def play(keys, phase_of) -> int | None:
-        """Play key poses through the servos; return the key index at a fall, else None."""
-        targets = np.vstack([state["prev_target"], planner.targets(keys)])
-        f6 = np.zeros(6)
-        for k, ref in enumerate(smooth_targets(targets, per_key)):
-            data.ctrl[:] = np.clip(ref, lo, hi)
-            mj.mj_step(model, data, sub)
-            mj.mj_subtreeVel(model, data)
-            vel = data.subtree_linvel[torso].copy()
-            if state["prev_vel"] is not None:
-                p = zmp.cart_table_zmp(data.subtree_com[torso], (vel - state["prev_vel"]) / control_dt)
-                pts = []
-                for i in range(data.ncon):
-                    c = data.contact[i]
-                    if floor in (c.geom1, c.geom2) and {c.geom1, c.geom2} & feet_geoms:
-                        mj.mj_contactForce(model, data, i, f6)
-                        if f6[0] > 0:
-                            pts.append(c.pos[:2].copy())
-                hull = zmp.convex_hull(np.array(pts)) if pts else np.zeros((0, 2))
-                ok = len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0.0
-                state["inside"] += ok
-                state["ticks"] += 1
-                if not ok:
-                    where = phase_of(min(k // per_key, len(keys) - 1))
-                    state["outside"][where] = state["outside"].get(where, 0) + 1
-            state["prev_vel"] = vel
-            touching = any(floor in (data.contact[i].geom1, data.contact[i].geom2)
-                           and not ({data.contact[i].geom1, data.contact[i].geom2} & feet_geoms)
-                           for i in range(data.ncon))
-            if data.xpos[torso, 2] < FALL_HEIGHT or touching:
-                return min(k // per_key, len(keys) - 1)
-        state["prev_target"] = targets[-1]
-        return None
-
+    data = _trial_start(model, planner, q, rng)
+    playback = _TrialPlayback(model, data, planner, int(round(gait.key_dt / _TrialPlayback.CONTROL_DT)))
     fall_at = None
     made = 0
     lift_margins, land_margins = [], []
     if from_start_pose:
         keys, _ = planner.pivot(q)
-        at = play(keys, lambda k: "pivot")
-        if at is not None:
+        if playback.play(keys, lambda k: "pivot") is not None:
             fall_at = "pivot"
         q = keys[-1][0]
         feet = measured_feet(model, data, planner.ik)
     swing = "right"
     for step in range(steps if fall_at is None else 0):
-        stance = "left" if swing == "right" else "right"
         # From side by side (after the pivots) the first step is a half step: a full one leaves too little of the new
         # front sole under the CoM beside the wide, pivoted rear foot (python -m biplab.sim.study's stance margins).
         length = gait.step_m / 2 if (from_start_pose and step == 0) else gait.step_m
-        end = np.array([feet[stance][0][0] + length, (1.0 if swing == "left" else -1.0) * gait.width_m / 2, 0.0])
-        end[:2] += rng.normal(0.0, 0.005, 2)
-        landing = (end, (1.0 if swing == "left" else -1.0) * math.radians(gait.toe_out_deg))
-        keys, _ = planner.step(q, feet, swing, landing)
-        at = play(keys, planner.phase_of)
+        keys, _ = planner.step(q, feet, swing, _straight_landing(gait, feet, swing, length, rng))
+        at = playback.play(keys, planner.phase_of)
         if at is not None:
             fall_at = f"step {step} {planner.phase_of(at)}"
             break
@@ -621,12 +723,12 @@ def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, g
         feet = measured_feet(model, data, planner.ik)
         lift_margins.append(planner.margin_at_lift)
         land_margins.append(planner.margin_at_land)
-        swing = stance
+        swing = "left" if swing == "right" else "right"
         made += 1
     return {"steps": made, "falls": int(fall_at is not None), "fall": fall_at,
-            "zmp_inside_ratio": state["inside"] / max(state["ticks"], 1),
-            "zmp_outside_ticks": dict(sorted(state["outside"].items())),
-            "distance_m": float(data.xpos[torso, 0]), "sim_s": float(data.time),
+            "zmp_inside_ratio": playback.inside / max(playback.ticks, 1),
+            "zmp_outside_ticks": dict(sorted(playback.outside.items())),
+            "distance_m": float(data.xpos[playback.torso, 0]), "sim_s": float(data.time),
             "planned_margin_at_lift_mm": [round(m * 1000, 1) for m in lift_margins],
             "planned_margin_at_land_mm": [round(m * 1000, 1) for m in land_margins]}
 
