@@ -141,7 +141,10 @@ class Session:
         st = self._begin_stride(phase, stride)
         carried, self._carried = self._carried, None
         while len(st.done_legs) < 2:
-            ref, carried = (carried, None) if carried is not None else (self._reference(), None)
+            if carried is not None:  # the first tick of a step that began as the last stride ended
+                ref, carried = carried, None
+            else:
+                ref = self._reference()
             if self.walker.plan is not st.plan and self._new_step(st, ref):
                 break  # both legs have swung: this tick belongs to the next stride
             self._windows(st)
