@@ -159,6 +159,7 @@ class OnlineControllers:
         self._prev_com = None
         self.plan = None
         self.holds = 0  # ticks the landing timing controller paused the schedule
+        self.waits = 0  # ticks the schedule waited at touch-down for ``step(wait=...)``
 
     def sole_load(self, data, leg: str) -> float:
         """Return the summed load-cell force under one foot (N)."""
@@ -171,11 +172,17 @@ class OnlineControllers:
             raise ValueError("the ZMP compensator and the pelvis swing controller need a plan with jacobians=True")
         self.plan = plan
         self.tick_index = 0
+        self.played = -1  # the plan tick the last step() returned
         self._held = 0
         self._touched = plan.swing_leg is None
         self._since_touch = -1
         self._landing = [0.0, 0.0]
         self._lateral_peak = 0.0
+
+    @property
+    def touched(self) -> bool:
+        """Whether this step's swing foot has touched down (always, for a stand)."""
+        return self._touched
 
     @property
     def done(self) -> bool:
@@ -204,10 +211,28 @@ class OnlineControllers:
             ref[joint] += math.degrees(self._landing[i])
         self._since_touch += 1
 
-    def step(self, physics) -> np.ndarray:
-        """Return the joint references (deg) for this tick and advance the schedule."""
+    def _wait(self, plan, k: int, wait) -> bool | None:
+        """Ask ``wait`` at the plan's hold tick: True holds the schedule there (counted in ``waits``); False at a
+        quasi-static step's ``plan.hold`` skips to ``plan.resume``; None (not asked, or nothing to do) goes on."""
+        hold = plan.land if plan.hold is None else plan.hold
+        owner = wait() if k == hold and wait is not None else None
+        if owner:  # the schedule waits for the swing leg's movers (at touch-down, or a quasi-static hold)
+            self.waits += 1
+            return True
+        if owner is False and plan.resume is not None:  # they moved it: on to the lowering
+            self.tick_index = plan.resume
+            return False
+        return None
+
+    def step(self, physics, wait=None) -> np.ndarray:
+        """Return the joint references (deg) for this tick and advance the schedule.
+
+        ``wait`` (optional, no arguments): while it returns True at the plan's hold tick (its planned touch-down, or
+        ``plan.hold`` of a quasi-static step) the schedule holds there (the landing timing controller waiting for
+        whoever moves the swing leg, e.g. the joint agents); False at ``plan.hold`` skips to ``plan.resume``.
+        """
         cfg, plan, data = self.config, self.plan, physics.data
-        k = self.tick_index
+        k = self.played = self.tick_index
         swing, stance = plan.swing_leg, plan.stance_leg
         com = data.subtree_com[self._torso]
         if self._prev_com is None:
@@ -248,6 +273,9 @@ class OnlineControllers:
                 self._touched, self._since_touch = True, 0
             if cfg.landing_orientation and 0 <= self._since_touch < cfg.landing_window_s / self.dt:
                 self._comply(ref, data, swing)
+            waiting = self._wait(plan, k, wait)
+            if waiting is not None:
+                return ref
             if (cfg.landing_timing and k == plan.land and
                     landing_timing_hold(True, self._touched, self._held * self.dt, cfg.landing_max_hold_s)):
                 self._held += 1

@@ -43,6 +43,25 @@ LATERAL_STRATEGIES = tuple(LATERAL_DEFAULTS)
 
 
 @dataclasses.dataclass(frozen=True)
+class StaticSwing:
+    """The elastic, quasi-static step of ``PatternGenerator.plan_static`` (SI units; angles in degrees)."""
+
+    shift_s: float = 1.4  # double support: the CoM from rest to rest over the stance sole
+    # the swing's phases: lift the foot, swing the hip, extend the knee, set the ankle, lower the foot
+    phases_s: tuple[float, float, float, float, float] = (0.20, 0.30, 0.30, 0.20, 0.15)
+    settle_ticks: int = 2  # ticks after the planned touch-down
+    com_inset_m: float = 0.0  # the CoM rests this far from the stance sole's centre toward the other foot
+    hip_lift_deg: float = 0.0  # the lift's hip flexion
+    knee_lift_deg: float = 32.0  # the lift's knee flexion (raises the foot behind the body)
+    toe_up_deg: float = 18.0  # the sole's toes-up tilt through the swing, taken out by the ankle before lowering
+    prelanding_m: float = 0.045  # the ankle's height above its landing when the foot is lowered
+
+    def __post_init__(self) -> None:
+        if not (self.shift_s > 0 and len(self.phases_s) == 5 and all(x > 0 for x in self.phases_s)):
+            raise ValueError(f"gait.static: shift_s and the five phases_s must be positive, got {self!r}")
+
+
+@dataclasses.dataclass(frozen=True)
 class GaitConfig:
     """Walking-pattern parameters (SI units; angles in degrees)."""
 
@@ -60,6 +79,9 @@ class GaitConfig:
     torso_lever_m: float = 0.095  # CoM shift per radian of pelvis tilt (torso mass share x its CoM height)
     torso_pitch_deg: float = 0.0  # forward lean of the torso while walking
     max_turn_per_step_deg: float = 15.0  # hip-yaw heading change allowed in one step
+    # "dynamic": the DCM-previewed walk (``plan``); "static": the elastic, quasi-static step (``plan_static``)
+    support: str = "dynamic"
+    static: StaticSwing = StaticSwing()
 
     def resolved(self, hip_offset_m: float = body.HIP_OFFSET_Y) -> "GaitConfig":
         """Return this config with every unset (None) field filled with its lateral strategy's default ("shift"
@@ -74,6 +96,8 @@ class GaitConfig:
                      "com_height_m", "max_turn_per_step_deg"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"gait.{name} must be positive, got {getattr(self, name)!r}")
+        if self.support not in ("dynamic", "static"):
+            raise ValueError(f"gait.support must be 'dynamic' or 'static', got {self.support!r}")
         if self.lateral is not None and self.lateral not in LATERAL_STRATEGIES:
             raise ValueError(f"gait.lateral must be one of {LATERAL_STRATEGIES}, got {self.lateral!r}")
         if self.foot_half_width_m is not None and not self.foot_half_width_m > 0:
@@ -129,6 +153,11 @@ class StepPlan:
     lift: int  # tick index at which the swing foot leaves the floor
     land: int  # tick index at which it is planned down
     feet_end: dict  # leg -> Foot after the step
+    # Quasi-static steps (``PatternGenerator.plan_static``): the tick where a caller moving the swing leg's hip, knee
+    # and ankle may hold the schedule, the tick it then resumes from, and the pose (J,) its movers end in.
+    hold: int | None = None
+    resume: int | None = None
+    swing_goal: np.ndarray | None = None
 
     @property
     def stance_leg(self) -> str | None:
@@ -139,6 +168,13 @@ class StepPlan:
     def n(self) -> int:
         """Number of ticks."""
         return len(self.stage)
+
+
+def level_ankle(ref: np.ndarray, hip_deg, knee_deg, hip: int, knee: int, ankle: int):
+    """The ankle pitch (deg) that keeps the sole tilted as in the pose ``ref`` when hip and knee pitch move to
+    ``hip_deg`` and ``knee_deg``: the sole's tilt is +-(hip - knee + ankle) + a constant (``body.FOOT_MOUNT_DEG``).
+    ``hip``, ``knee`` and ``ankle`` are the joints' columns in ``ref``."""
+    return ref[ankle] + (knee_deg - ref[knee]) - (hip_deg - ref[hip])
 
 
 def other_leg(leg: str) -> str:
@@ -278,6 +314,16 @@ class PatternGenerator:
         yaw0, yaw1 = mean_yaw(feet), mean_yaw(feet_end)
         pelvis_yaw = yaw0 + wrap_angle(yaw1 - yaw0) * smooth(t / (n * self.dt))
 
+        wb = self._whole_body(com, pelvis_yaw, ankle, foot_yaw, lean0, jacobians)
+        stage = _stages(n, lift, land, swing is not None)
+        return StepPlan(swing, wb["joints"], wb["jac_fwd"], wb["jac_lat"], stage, zmp, com, dcm, wb["pelvis"],
+                        wb["tilt_rate"], wb["midline"], wb["pelvis_lateral"], wb["com_lateral"], lift, land, feet_end)
+
+    def _whole_body(self, com: np.ndarray, pelvis_yaw: np.ndarray, ankle: dict, foot_yaw: dict, lean0: float,
+                    jacobians: bool) -> dict:
+        """The pelvis that carries the planned CoM over the ankles, its joint references and (``jacobians``) their
+        pelvis-shift Jacobians."""
+        cfg, n = self.config, len(com)
         # The pelvis follows the CoM in the heading frame; its tilt carries part of the lateral shift.
         c, s = np.cos(pelvis_yaw), np.sin(pelvis_yaw)
         mid_x = (ankle["left"][:, 0] + ankle["right"][:, 0]) / 2
@@ -298,10 +344,10 @@ class PatternGenerator:
         joints = self._references(pelvis, tilt, pitch, ankle, foot_yaw)
         jac_fwd, jac_lat = self._jacobians(joints, pelvis, tilt, pitch, ankle, foot_yaw, lateral) if jacobians \
             else (None, None)
-        stage = _stages(n, lift, land, swing is not None)
-        return StepPlan(swing, joints, jac_fwd, jac_lat, stage, zmp, com, dcm, pelvis,
-                        np.gradient(tilt, self.dt) if n > 1 else np.zeros(n), np.column_stack([mid_x, mid_y]),
-                        com_lateral if self.sway else lateral, com_lateral, lift, land, feet_end)
+        return dict(joints=joints, jac_fwd=jac_fwd, jac_lat=jac_lat, pelvis=pelvis, tilt=tilt, pitch=pitch,
+                    tilt_rate=np.gradient(tilt, self.dt) if n > 1 else np.zeros(n),
+                    midline=np.column_stack([mid_x, mid_y]), pelvis_lateral=com_lateral if self.sway else lateral,
+                    com_lateral=com_lateral)
 
     def _feet_paths(self, feet: dict, swing: str | None, landing: Foot | None, n: int, lift: int,
                     land: int) -> tuple[dict, dict, dict]:
@@ -341,6 +387,114 @@ class PatternGenerator:
             jac_lat = (self._references(pelvis + eps * left, np.arctan2(lateral + eps, cfg.hip_height_m), pitch,
                                         ankle, foot_yaw) - joints) / eps
         return jac_fwd, jac_lat
+
+    # --- the elastic, quasi-static step ----------------------------------------------------------------------
+    def plan_static(self, feet: dict, step: tuple[str, Foot] | None, com0: np.ndarray,
+                    stand_ticks: int = 0, jacobians: bool = True) -> StepPlan:
+        """Plan a quasi-static step (or, with ``step`` None, a stand of ``stand_ticks`` after the weight shift).
+
+        Double support first: the CoM moves from ``com0`` at rest to rest over the stance sole (the midpoint of the
+        soles for a stand) on a minimum-jerk path of ``static.shift_s``. Then the body holds still while the swing
+        leg moves joint by joint (``_static_swing``): the pattern lifts the foot, swings the hip, extends the knee,
+        sets the ankle and lowers the foot. ``hold`` is the tick where a caller who moves the swing leg's hip, knee
+        and ankle itself may hold the schedule for as long as it takes (the body is statically balanced there);
+        ``resume`` the tick it then goes on from (the lowering), skipping the pattern's own swing.
+        """
+        st = self.config.static
+        n_shift = max(1, int(round(st.shift_s / self.dt)))
+        swing, landing = step if step is not None else (None, None)
+        target = self._static_com(feet, swing)
+        phases = [max(1, int(round(x / self.dt))) for x in st.phases_s] if swing is not None else []
+        n = n_shift + (sum(phases) + st.settle_ticks if swing is not None else max(1, int(stand_ticks)))
+        tau = smooth(np.arange(1, n + 1) / n_shift)[:, None]
+        com = np.asarray(com0, dtype=float) + (target - np.asarray(com0, dtype=float)) * tau
+        feet_end = dict(feet) if swing is None else {**feet, swing: landing}
+        yaw0, yaw1 = mean_yaw(feet), mean_yaw(feet_end)  # the pelvis turns in double support, then holds
+        pelvis_yaw = yaw0 + wrap_angle(yaw1 - yaw0) * tau[:, 0]
+        ankle = {leg: np.tile([f.x, f.y, body.FOOT_HEIGHT], (n, 1)) for leg, f in feet.items()}
+        foot_yaw = {leg: np.full(n, f.yaw) for leg, f in feet.items()}
+        wb = self._whole_body(com, pelvis_yaw, ankle, foot_yaw, 0.0, jacobians)
+        joints = wb["joints"]
+        acc = np.gradient(np.gradient(com, self.dt, axis=0), self.dt, axis=0)
+        zmp = com - acc / self.config.omega**2
+        stage = np.where(np.arange(n) < n_shift // 2, 1, 2).astype(np.int8)
+        lift = land = hold = resume = n_shift
+        goal = None
+        if swing is not None:
+            lift, hold, resume, land, goal = self._static_swing(joints, wb, swing, feet, landing, n_shift, phases)
+            per_leg = len(self.joints) // 2
+            cols = slice(body.LEGS.index(swing) * per_leg, (body.LEGS.index(swing) + 1) * per_leg)
+            if jacobians:  # the swing leg is in joint space
+                wb["jac_fwd"][lift:, cols] = wb["jac_lat"][lift:, cols] = 0.0
+            stage[lift:] = 3
+            stage[resume:] = 4
+            stage[land:] = 5
+        return StepPlan(swing, joints, wb["jac_fwd"], wb["jac_lat"], stage, zmp, com,
+                        com + np.gradient(com, self.dt, axis=0) / self.config.omega, wb["pelvis"], wb["tilt_rate"],
+                        wb["midline"], wb["pelvis_lateral"], wb["com_lateral"], lift, land, feet_end,
+                        hold=hold if swing is not None else None, resume=resume if swing is not None else None,
+                        swing_goal=goal)
+
+    def swing_ankle(self, swing: str, goal: np.ndarray, hip_deg, knee_deg):
+        """The swing ankle's pitch (deg) through the hip's and knee's part of a quasi-static swing: the sole tilted
+        ``static.toe_up_deg`` toes-up from the level sole of ``goal`` (a pose, J), within the ankle's range."""
+        hip, knee, ank = (self.joints.index(f"{swing}_{d}") for d in ("hip_pitch", "knee_pitch", "ankle_pitch"))
+        value = level_ankle(goal, hip_deg, knee_deg, hip, knee, ank) + body.leg_sign(swing) * self.config.static.toe_up_deg
+        return np.clip(value, self._lower[ank], self._upper[ank])
+
+    def _static_com(self, feet: dict, swing: str | None) -> np.ndarray:
+        """Where the CoM rests: over the stance sole, ``static.com_inset_m`` toward the other foot (a stand: the
+        midpoint of the soles)."""
+        if swing is None:
+            return (feet["left"].sole() + feet["right"].sole()) / 2
+        stance, other = feet[other_leg(swing)].sole(), feet[swing].sole()
+        yaw = feet[other_leg(swing)].yaw
+        normal = np.array([-math.sin(yaw), math.cos(yaw)])
+        toward = 1.0 if float(np.dot(other - stance, normal)) > 0 else -1.0
+        return stance + toward * self.config.static.com_inset_m * normal
+
+    def _static_swing(self, joints: np.ndarray, wb: dict, swing: str, feet: dict, landing: Foot, lift: int,
+                      phases: list[int]) -> tuple[int, int, int, int, np.ndarray]:
+        """Write the swing leg's references into ``joints`` from ``lift`` on (in place): the phases lift, hip,
+        knee, ankle, lower (``static.phases_s``), in joint space between poses from the IK; return the ticks
+        lift, hold, resume, land and the pose before lowering (the swing's goal: hip, knee and ankle there)."""
+        st = self.config.static
+        per_leg = len(self.joints) // 2
+        cols = slice(body.LEGS.index(swing) * per_leg, (body.LEGS.index(swing) + 1) * per_leg)
+        hip, knee, ank = (self.joints.index(f"{swing}_{d}") for d in ("hip_pitch", "knee_pitch", "ankle_pitch"))
+        sign = body.leg_sign(swing)
+        k = lift
+        rows = np.repeat(wb["pelvis"][k:k + 1], 3, axis=0)
+        tilt, pitch = np.repeat(wb["tilt"][k], 3), np.repeat(wb["pitch"][k], 3)
+        stance = other_leg(swing)
+        s0 = feet[swing]
+        pos = np.array([[s0.x, s0.y, body.FOOT_HEIGHT], [landing.x, landing.y, body.FOOT_HEIGHT],
+                        [landing.x, landing.y, body.FOOT_HEIGHT + st.prelanding_m]])
+        ankle = {swing: pos, stance: np.repeat([[feet[stance].x, feet[stance].y, body.FOOT_HEIGHT]], 3, axis=0)}
+        yaw = {swing: np.array([s0.yaw, landing.yaw, landing.yaw]), stance: np.full(3, feet[stance].yaw)}
+        p0, p5, pre = self._references(rows, tilt, pitch, ankle, yaw)
+        p1 = pre.copy()  # hip yaw and roll, ankle roll: already as they land
+        p1[hip] = p0[hip] + sign * st.hip_lift_deg
+        p1[knee] = p0[knee] + sign * st.knee_lift_deg
+        p1[cols] = np.clip(p1[cols], self._lower[cols], self._upper[cols])
+        p1[ank] = self.swing_ankle(swing, pre, p1[hip], p1[knee])
+        n_a, n_hip, n_knee, n_ankle, n_low = phases
+        seg = lambda a, b, m: a + (b - a) * smooth(np.arange(1, m + 1) / m)[:, None]  # noqa: E731
+        after_hip, after_knee, goal = p1.copy(), p1.copy(), p1.copy()
+        after_hip[hip] = after_knee[hip] = goal[hip] = pre[hip]
+        after_knee[knee] = goal[knee] = pre[knee]
+        goal[ank] = pre[ank]
+        hip_seg, knee_seg = seg(p1, after_hip, n_hip), seg(after_hip, after_knee, n_knee)
+        for part in (hip_seg, knee_seg):  # the ankle keeps the sole's swing tilt while hip and knee move
+            part[:, ank] = self.swing_ankle(swing, pre, part[:, hip], part[:, knee])
+        after_knee[ank] = knee_seg[-1, ank]
+        path = [seg(p0[cols], p1[cols], n_a), hip_seg[:, cols], knee_seg[:, cols],
+                seg(after_knee[cols], goal[cols], n_ankle), seg(goal[cols], p5[cols], n_low)]
+        path = np.concatenate(path)
+        land = lift + len(path)
+        joints[lift:land, cols] = path
+        joints[land:, cols] = p5[cols]
+        return lift, lift + n_a, land - n_low, land, goal
 
     def _references(self, pelvis: np.ndarray, tilt: np.ndarray, pitch: np.ndarray, ankle: dict,
                     foot_yaw: dict) -> np.ndarray:

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from biplab.sim import controllers, gait
+from biplab.sim import controllers, gait, stance
 
 # The walking body: on flat soles the 10-DOF body's hips stay over its feet and its pelvis level in double support
 # (no ankle roll, hip roll abducts only), so single support starts with the ZMP off the sole (README, "Two bodies";
@@ -35,6 +35,9 @@ class WalkerConfig:
     turn_in_place_deg: float = 30.0  # goals further off the heading than this are faced before walking
     horizon_steps: int = 3  # steps of ZMP preview
     com_from_sensors: bool = True  # start each plan from the measured CoM (else from the last plan's end)
+    # quasi-static steps (gait.support = "static"): servo sag compensation, the stance ankle's CoM balance
+    sag_compensation: bool = True
+    stance_balance: bool = True
 
     def __post_init__(self) -> None:
         for name in ("stop_distance_m", "settle_s", "stand_s", "turn_in_place_deg"):
@@ -56,6 +59,18 @@ class Walker:
         self.search = False  # with no goal: turn in place (looking for one) instead of standing
         self.steps_taken = 0
         self.plan: gait.StepPlan | None = None
+        # Optional callable set by the caller (the experiment loop), asked at a step's hold tick (its planned
+        # touch-down; a quasi-static step's ``plan.hold``): True holds the schedule there (Table 3's landing timing,
+        # waiting for the swing leg's agents); False on a quasi-static step: the caller has moved the swing leg's
+        # hip, knee and ankle itself, and the schedule skips to the lowering; None: the pattern plays the swing.
+        self.landing_wait = None
+        names = gait.body.joint_names(variant)
+        self._ankle_cols = ({leg: (names.index(f"{leg}_ankle_pitch"), names.index(f"{leg}_ankle_roll"))
+                             for leg in ("left", "right")} if "left_ankle_roll" in names else None)
+        self._sag: stance.SagCompensation | None = None  # built on the first quasi-static tick, from the model
+        self.balance = stance.StanceBalance()
+        self.leveller = stance.SoleLeveller()
+        self._balanced: tuple[str, str] | None = None  # (stance, swing) legs the corrections are on
 
     # --- lifecycle ------------------------------------------------------------------------------------------
     def reset(self, physics) -> None:
@@ -102,7 +117,42 @@ class Walker:
         if self.ctl.done:
             self._com = physics.center_of_mass()[:2] if self.config.com_from_sensors else self.plan.com[-1]
             self._next(physics)
-        return self.ctl.step(physics)
+        ref = self.ctl.step(physics, self.landing_wait)
+        if self.static:
+            self._hold(physics, ref)
+        return ref
+
+    def _hold(self, physics, ref: np.ndarray) -> None:
+        """Quasi-static steps: every servo target adds its sag (``stance.SagCompensation``), and in single support
+        the stance ankle's pitch and roll carry the CoM over the plan's resting point (``stance.StanceBalance``);
+        after touch-down that correction fades out."""
+        plan, k, cfg = self.plan, self.ctl.played, self.config
+        if cfg.sag_compensation:
+            if self._sag is None:
+                self._sag = stance.SagCompensation(physics.model.ptr, self.variant)
+            share = stance.load_share(stance.contact_loads(physics))
+            ref += self._sag.offsets_deg(physics, share)
+        if self._ankle_cols is None or not cfg.stance_balance:
+            return
+        if plan.swing_leg is not None and plan.lift <= k < plan.land and not self.ctl.touched:
+            self._balanced = (plan.stance_leg, plan.swing_leg)
+            pitch_roll = self.balance.update(physics, plan.stance_leg, plan.com[k], self.dt)
+            level = self.leveller.update(physics, plan.swing_leg, self.dt)
+        elif self._balanced is not None:  # after touch-down both fade out
+            pitch_roll, level = self.balance.fade(self.dt), self.leveller.fade(self.dt)
+        else:
+            return
+        stance_leg, swing_leg = self._balanced
+        ref[self._ankle_cols[stance_leg][0]] += pitch_roll[0]
+        ref[self._ankle_cols[stance_leg][1]] += pitch_roll[1]
+        ref[self._ankle_cols[swing_leg][1]] += level
+        if not pitch_roll.any() and level == 0.0:
+            self._balanced = None
+
+    @property
+    def schedule_tick(self) -> int:
+        """Index into ``plan`` of the tick the last call returned (repeated while the schedule waits)."""
+        return self.ctl.played
 
     # --- between steps --------------------------------------------------------------------------------------
     def _feet(self, physics) -> dict:
@@ -113,16 +163,27 @@ class Walker:
         feet = self._feet(physics)
         steps, closing = self._horizon(feet, physics)
         if steps:
-            plan = self.pg.plan(feet, steps, self._com, lean0=physics.torso_pitch_roll()[1], jacobians=self._jacobians)
+            plan = (self.pg.plan_static(feet, steps[0], self._com, jacobians=self._jacobians) if self.static else
+                    self.pg.plan(feet, steps, self._com, lean0=physics.torso_pitch_roll()[1],
+                                 jacobians=self._jacobians))
             self._closed = closing
             self._length = 0.0 if closing else _step_length(feet, steps[0])
             self._swing = gait.other_leg(self._swing)
             self.steps_taken += 1
         else:
-            plan = self.pg.plan(feet, [], self._com, stand_ticks=max(1, int(round(self.config.stand_s / self.dt))),
-                                lean0=physics.torso_pitch_roll()[1], jacobians=self._jacobians)
+            plan = self._stand(feet, max(1, int(round(self.config.stand_s / self.dt))), physics.torso_pitch_roll()[1])
             self._length = 0.0
         self._start(plan)
+
+    @property
+    def static(self) -> bool:
+        """Whether the walker plans the elastic, quasi-static steps (``gait.GaitConfig.support``)."""
+        return self.config.gait.support == "static"
+
+    def _stand(self, feet: dict, ticks: int, lean0: float) -> gait.StepPlan:
+        if self.static:
+            return self.pg.plan_static(feet, None, self._com, stand_ticks=ticks, jacobians=self._jacobians)
+        return self.pg.plan(feet, [], self._com, stand_ticks=ticks, lean0=lean0, jacobians=self._jacobians)
 
     def _horizon(self, feet: dict, physics) -> tuple[list[tuple[str, gait.Foot]], bool]:
         """Return up to ``horizon_steps`` (swing leg, landing) steps toward the goal ([] to stand) and whether the

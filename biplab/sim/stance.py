@@ -1,0 +1,151 @@
+"""What keeps the quasi-static step's body still on its feet: servo sag compensation and the stance ankle's balance.
+
+Sag compensation (as ``gait_toeout.SagCompensation`` for the 10-DOF toe-out gait, here for any variant and from the
+measured state): a position servo T = kp (u - q) holds a loaded joint only where it has sagged by T / kp, so each
+joint's target gets the torque that holds the present pose against gravity on the loaded feet, divided by its
+stiffness: u = q_ref + tau / kp. The torques are quasi-static: MuJoCo's bias force at rest (gravity) on the floating
+base is met by the feet's wrenches at their sole sites, shared between the feet by their measured loads (a weighted
+least-norm split), and each joint's torque is its bias force minus the feet's wrenches through its Jacobian column.
+These are actuator targets, not joint positions.
+
+Balance (``StanceBalance``): in single support the stance ankle's pitch and roll carry the CoM back over the point
+the plan holds it at. With the sole planted, turning the ankle joint by d rotates the body above it about the joint
+axis a (through its anchor p) by -d, moving the CoM c by -d a x (c - p); the two joints' columns of that map are
+solved for the correction of the measured CoM error, integrated with time constant ``time_constant_s``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco as mj
+import numpy as np
+
+from biplab.sim import body
+
+
+class SagCompensation:
+    """Servo-target offsets (deg, the variant's joint order) that hold the measured pose against gravity."""
+
+    CHECKPOINT_SKIP = ("_model", "_data")  # the model and a scratch data copy: the fresh session's
+
+    def __init__(self, model: mj.MjModel, variant: str) -> None:
+        self._model = model
+        names = body.joint_names(variant)
+        self.kp = np.array([model.actuator_gainprm[model.actuator(n).id, 0] for n in names])
+        self.dof = np.array([model.jnt_dofadr[model.joint(n).id] for n in names])
+        self.sole = {leg: model.site(f"{leg}_sole").id for leg in body.LEGS}
+        self._data = mj.MjData(model)
+
+    def torques(self, qpos: np.ndarray, share: dict) -> np.ndarray:
+        """The joint torques (N m) that hold ``qpos`` at rest with the load split by ``share`` (leg -> weight;
+        legs with 0 carry nothing)."""
+        m, d = self._model, self._data
+        d.qpos[:] = qpos
+        d.qvel[:] = 0.0
+        mj.mj_forward(m, d)
+        bias = d.qfrc_bias.copy()
+        legs = [leg for leg in body.LEGS if share.get(leg, 0.0) > 1e-6]
+        if not legs:
+            return np.zeros(len(self.dof))
+        jac = []
+        for leg in legs:
+            jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+            mj.mj_jacSite(m, d, jp, jr, self.sole[leg])
+            jac.append(np.vstack([jp, jr]))
+        J = np.vstack(jac)
+        A = J[:, :6].T  # the floating base's rows: bias_base = A @ F
+        w = np.concatenate([np.full(6, max(share[leg], 1e-3)) for leg in legs])  # weighted least norm
+        F = (w[:, None] * A.T) @ np.linalg.solve(A @ (w[:, None] * A.T), bias[:6])
+        return bias[self.dof] - J[:, self.dof].T @ F
+
+    def offsets_deg(self, physics, share: dict) -> np.ndarray:
+        """The servo-target offsets (deg) that hold the measured pose of ``physics``."""
+        return np.degrees(self.torques(physics.data.qpos, share) / self.kp)
+
+
+@dataclasses.dataclass
+class StanceBalance:
+    """The stance ankle's pitch and roll correction (deg) that carries the CoM over the plan's resting point.
+
+    With the sole planted, turning an ankle joint by d rotates the body above it about the joint axis a (through
+    its anchor p) by -d, moving the CoM c by -d a x (c - p); the two joints' columns of that map are solved for the
+    CoM's error (taken ``lead_s`` ahead along its velocity, which damps it), integrated with ``time_constant_s``
+    (slow beside the loaded ankle servo's own swing, about 0.8 s)."""
+
+    time_constant_s: float = 0.6
+    lead_s: float = 0.3
+    limit_deg: float = 8.0
+    correction: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))  # pitch, roll (deg)
+
+    def update(self, physics, leg: str, target_xy: np.ndarray, dt: float) -> np.ndarray:
+        """Integrate this tick's correction from the measured CoM's error to ``target_xy``; return it (deg)."""
+        model, data = physics.model.ptr, physics.data.ptr
+        com = physics.center_of_mass()
+        err = np.asarray(target_xy, dtype=float) - com[:2] - self.lead_s * physics.center_of_mass_velocity()[:2]
+        cols = []
+        for dof in ("ankle_pitch", "ankle_roll"):
+            jid = model.joint(f"{leg}_{dof}").id
+            cols.append(-np.cross(data.xaxis[jid], com - data.xanchor[jid])[:2])  # CoM motion per radian
+        step = np.linalg.lstsq(np.column_stack(cols), err, rcond=None)[0]
+        self.correction = np.clip(self.correction + np.degrees(step) * dt / self.time_constant_s,
+                                  -self.limit_deg, self.limit_deg)
+        return self.correction
+
+    def fade(self, dt: float, time_constant_s: float = 0.2) -> np.ndarray:
+        """Let the correction decay (after touch-down); below 0.01 deg it is zero."""
+        self.correction = self.correction * np.exp(-dt / time_constant_s)
+        self.correction[np.abs(self.correction) < 0.01] = 0.0
+        return self.correction
+
+
+@dataclasses.dataclass
+class SoleLeveller:
+    """The swing ankle roll's correction (deg) that keeps the lifted sole level across (so that it lands flat).
+
+    The sole's lateral axis y has a vertical component sin(roll); turning the ankle roll joint (axis a) by d changes
+    it by d (a x y)_z, which the integrator solves for, with time constant ``time_constant_s``."""
+
+    time_constant_s: float = 0.1
+    limit_deg: float = 10.0
+    correction: float = 0.0
+
+    def reset(self) -> None:
+        """Start from no correction."""
+        self.correction = 0.0
+
+    def update(self, physics, leg: str, dt: float) -> float:
+        """Integrate this tick's correction from the measured sole roll of ``leg``; return it (deg)."""
+        model, data = physics.model.ptr, physics.data.ptr
+        y = data.xmat[model.body(f"{leg}_foot").id].reshape(3, 3)[:, 1]
+        jid = model.joint(f"{leg}_ankle_roll").id
+        rate = float(np.cross(data.xaxis[jid], y)[2])
+        if abs(rate) < 0.2:
+            return self.correction
+        step = -math.degrees(math.asin(max(-1.0, min(1.0, y[2])))) / rate
+        self.correction = max(-self.limit_deg, min(self.limit_deg, self.correction + step * dt / self.time_constant_s))
+        return self.correction
+
+    def fade(self, dt: float, time_constant_s: float = 0.2) -> float:
+        """Let the correction decay (after touch-down); below 0.01 deg it is zero."""
+        self.correction *= math.exp(-dt / time_constant_s)
+        if abs(self.correction) < 0.01:
+            self.correction = 0.0
+        return self.correction
+
+
+def contact_loads(physics) -> dict:
+    """Each foot's summed normal contact force with the floor (N), from the simulator's contacts."""
+    loads = {leg: 0.0 for leg in body.LEGS}
+    for leg, _, force in physics.foot_contacts():
+        loads[leg] += force
+    return loads
+
+
+def load_share(loads: dict) -> dict:
+    """Each foot's share of the measured vertical load (leg -> N): all on one foot when nothing is measured."""
+    total = sum(max(v, 0.0) for v in loads.values())
+    if total <= 1e-6:
+        return {leg: 0.5 for leg in loads}
+    return {leg: max(v, 0.0) / total for leg, v in loads.items()}
