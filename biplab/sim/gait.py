@@ -158,6 +158,9 @@ class StepPlan:
     hold: int | None = None
     resume: int | None = None
     swing_goal: np.ndarray | None = None
+    # (N, J) d(reference)/d(height of the leg's own ankle), deg/m, each leg's columns for its own foot (quasi-static
+    # steps: the double support's foot force control raises or presses each foot through it); None: not planned
+    jac_foot_up: np.ndarray | None = None
 
     @property
     def stance_leg(self) -> str | None:
@@ -415,6 +418,9 @@ class PatternGenerator:
         foot_yaw = {leg: np.full(n, f.yaw) for leg, f in feet.items()}
         wb = self._whole_body(com, pelvis_yaw, ankle, foot_yaw, 0.0, jacobians)
         joints = wb["joints"]
+        eps = 0.005  # m
+        raised = {leg: a + np.array([0.0, 0.0, eps]) for leg, a in ankle.items()}
+        jac_up = (self._references(wb["pelvis"], wb["tilt"], wb["pitch"], raised, foot_yaw) - joints) / eps
         acc = np.gradient(np.gradient(com, self.dt, axis=0), self.dt, axis=0)
         zmp = com - acc / self.config.omega**2
         stage = np.where(np.arange(n) < n_shift // 2, 1, 2).astype(np.int8)
@@ -433,7 +439,7 @@ class PatternGenerator:
                         com + np.gradient(com, self.dt, axis=0) / self.config.omega, wb["pelvis"], wb["tilt_rate"],
                         wb["midline"], wb["pelvis_lateral"], wb["com_lateral"], lift, land, feet_end,
                         hold=hold if swing is not None else None, resume=resume if swing is not None else None,
-                        swing_goal=goal)
+                        swing_goal=goal, jac_foot_up=jac_up)
 
     def swing_ankle(self, swing: str, goal: np.ndarray, hip_deg, knee_deg):
         """The swing ankle's pitch (deg) through the hip's and knee's part of a quasi-static swing: the sole tilted

@@ -135,6 +135,47 @@ class SoleLeveller:
         return self.correction
 
 
+@dataclasses.dataclass
+class FootForceControl:
+    """Double support on position servos: each foot's height offset (m) that brings the measured difference of the
+    feet's loads to the planned one (foot force difference control, as in Kajita et al.'s biped stabiliser).
+
+    Two stiff legs on the floor form a closed chain, where a millimetre of error in leg length moves tens of
+    newtons from one foot to the other: unchecked, the load jumps from foot to foot instead of following the CoM.
+    The overloaded foot is raised and the other pressed down by half the offset each; the offset integrates the
+    load error over the legs' vertical stiffness with time constant ``time_constant_s``."""
+
+    time_constant_s: float = 0.1
+    stiffness_n_per_m: float = 10000.0  # about a crouched leg's on these servos
+    limit_m: float = 0.02
+    dz: float = 0.0  # the left foot raised by dz / 2, the right lowered by dz / 2
+
+    def update(self, loads: dict, planned_left: float, dt: float) -> float:
+        """Integrate the offset from the loads (leg -> N) and the left foot's planned share; return it (m)."""
+        total = loads["left"] + loads["right"]
+        err = (loads["left"] - loads["right"]) - total * (2.0 * planned_left - 1.0)
+        step = err / self.stiffness_n_per_m * dt / self.time_constant_s
+        self.dz = max(-self.limit_m, min(self.limit_m, self.dz + step))
+        return self.dz
+
+    def fade(self, dt: float, time_constant_s: float = 0.2) -> float:
+        """Let the offset decay (in single support); below 0.01 mm it is zero."""
+        self.dz *= math.exp(-dt / time_constant_s)
+        if abs(self.dz) < 1e-5:
+            self.dz = 0.0
+        return self.dz
+
+
+def planned_share(com_xy: np.ndarray, sole_left: np.ndarray, sole_right: np.ndarray) -> float:
+    """The left foot's share of the load with the CoM at ``com_xy``: where it lies from the right sole centre to the
+    left one (0 to 1)."""
+    d = np.asarray(sole_left) - np.asarray(sole_right)
+    span = float(d @ d)
+    if span < 1e-9:
+        return 0.5
+    return min(1.0, max(0.0, float((np.asarray(com_xy) - sole_right) @ d) / span))
+
+
 def contact_loads(physics) -> dict:
     """Each foot's summed normal contact force with the floor (N), from the simulator's contacts."""
     loads = {leg: 0.0 for leg in body.LEGS}

@@ -37,6 +37,7 @@ class WalkerConfig:
     com_from_sensors: bool = True  # start each plan from the measured CoM (else from the last plan's end)
     # quasi-static steps (gait.support = "static"): servo sag compensation, the stance ankle's CoM balance
     sag_compensation: bool = True
+    foot_force: bool = True
     stance_balance: bool = True
 
     def __post_init__(self) -> None:
@@ -70,6 +71,7 @@ class Walker:
         self._sag: stance.SagCompensation | None = None  # built on the first quasi-static tick, from the model
         self.balance = stance.StanceBalance()
         self.leveller = stance.SoleLeveller()
+        self.foot_force = stance.FootForceControl()
         self._balanced: tuple[str, str] | None = None  # (stance, swing) legs the corrections are on
 
     # --- lifecycle ------------------------------------------------------------------------------------------
@@ -132,6 +134,8 @@ class Walker:
                 self._sag = stance.SagCompensation(physics.model.ptr, self.variant)
             share = stance.load_share(stance.contact_loads(physics))
             ref += self._sag.offsets_deg(physics, share)
+        if cfg.foot_force and plan.jac_foot_up is not None:
+            self._foot_force(physics, ref, plan, k)
         if self._ankle_cols is None or not cfg.stance_balance:
             return
         if plan.swing_leg is not None and plan.lift <= k < plan.land and not self.ctl.touched:
@@ -148,6 +152,20 @@ class Walker:
         ref[self._ankle_cols[swing_leg][1]] += level
         if not pitch_roll.any() and level == 0.0:
             self._balanced = None
+
+    def _foot_force(self, physics, ref: np.ndarray, plan: gait.StepPlan, k: int) -> None:
+        """Quasi-static steps in double support: the feet's heights share the load as the plan's CoM does
+        (``stance.FootForceControl``); in single support the offset fades out."""
+        double = plan.swing_leg is None or k < plan.lift or self.ctl.touched
+        if double:
+            feet = self._feet(physics)
+            share = stance.planned_share(plan.com[k], feet["left"].sole(), feet["right"].sole())
+            dz = self.foot_force.update(stance.contact_loads(physics), share, self.dt)
+        else:
+            dz = self.foot_force.fade(self.dt)
+        per_leg = len(ref) // 2
+        ref[:per_leg] += plan.jac_foot_up[k, :per_leg] * (dz / 2)
+        ref[per_leg:] -= plan.jac_foot_up[k, per_leg:] * (dz / 2)
 
     @property
     def schedule_tick(self) -> int:
