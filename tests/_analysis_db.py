@@ -46,6 +46,7 @@ def make_db(path, run_ids=("run-a", "run-b"), strides=(2, 3)):
                                 b.q_values["q"] = q
                                 if joint == "hip" and phase == "learn" and n_steps == HIP_CAP:
                                     b.episodes["reached_goal"] = [False]
+                                    b.episodes["end_reason"] = ["window"]  # a capped episode (schema v2's)
                                 sink.write_episode(b)
                                 step += n_steps
             sink.finish_run(run_id, "complete")

@@ -14,7 +14,7 @@ def test_agent_defaults_equal_the_experiment_defaults():
     assert shared >= {"algorithm", "epsilon", "epsilon_decay", "gamma", "learning_rate", "bin_width_deg",
                       "max_step_deg", "goal_tolerance_deg"}
     assert {k: getattr(agent, k) for k in shared} == {k: getattr(experiment, k) for k in shared}
-    assert (agent.algorithm, agent.dt_s, agent.max_step_deg) == ("paper_decay", 0.01, 8.0)
+    assert (agent.algorithm, agent.dt_s, agent.max_step_deg) == ("paper_decay", 0.01, 2.0)  # issue 11: <= 4 deg a tick
     assert agent.dt_s == walk_to_object.CONTROL_TIMESTEP
 
 

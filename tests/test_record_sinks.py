@@ -261,6 +261,8 @@ def test_a_version_1_file_is_upgraded_in_place_and_keeps_its_rows(tmp_path):
     con = duckdb.connect(str(path))  # make it the version-1 layout: no rrd_path, no checkpoints table
     con.execute("ALTER TABLE runs DROP COLUMN rrd_path")
     con.execute("DROP TABLE checkpoints")
+    con.execute("ALTER TABLE episodes DROP COLUMN stuck_moves")  # and no version-3 columns
+    con.execute("ALTER TABLE episodes DROP COLUMN end_reason")
     con.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
     con.close()
     with pytest.raises(SchemaVersionError, match="schema version 1; .*upgrades it"):

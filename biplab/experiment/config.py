@@ -39,8 +39,9 @@ class ExperimentConfig:
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree
     reward_form: str = "abs"  # "abs" (default) or "signed" (the literal eq. 5)
     bin_width_deg: float = 2.0  # state discretisation of a joint angle
-    max_step_deg: float = 8.0  # largest increment of a joint's reference over its angle per 10 ms tick
+    max_step_deg: float = 2.0  # largest lead of a joint's servo command over its angle per 10 ms tick (200 deg/s)
     goal_tolerance_deg: float = 2.0  # |goal - angle| at or below this reaches the goal
+    stuck_seconds: float = 10.0  # the stuck rule's limit (section 2.3): a joint is then moved on to its goal
     vision: bool = True  # walk toward the object located by the torso camera (else ground truth)
     vision_rate_hz: float = 2.0  # torso-camera frames per simulated second
     variant: str = "12dof"  # the walking body (see README: the 10-DOF body cannot balance on one foot)
@@ -70,7 +71,7 @@ class ExperimentConfig:
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {value!r}")
         for name in ("learning_rate", "reward_alpha", "bin_width_deg", "max_step_deg", "vision_rate_hz",
-                     "goal_tolerance_deg"):
+                     "goal_tolerance_deg", "stuck_seconds"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be positive, got {value!r}")
@@ -89,7 +90,7 @@ class ExperimentConfig:
                            max_step_deg=self.max_step_deg, epsilon=self.epsilon, epsilon_decay=self.epsilon_decay,
                            learning_rate=self.learning_rate, gamma=self.gamma, reward_alpha=self.reward_alpha,
                            reward_form=self.reward_form, goal_tolerance_deg=self.goal_tolerance_deg,
-                           dt_s=control_dt)
+                           stuck_seconds=self.stuck_seconds, dt_s=control_dt)
 
     def to_dict(self) -> dict[str, Any]:
         """Return a JSON-ready dict of every field."""

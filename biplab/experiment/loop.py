@@ -6,19 +6,24 @@ vision locates; when it has stopped in front of it, the object moves and the wal
 produces goes through a ``biplab.record.Sink``.
 
 How learning meets walking. A stride is two walking swing steps, one per leg (turning in place, the closing step
-and standing stay with the pattern generator). While a leg swings, its hip, knee and ankle
-agents each run one episode inside a window of the swing (``SWING_WINDOWS``): the goal is the pattern generator's
-reference for that joint at the end of its window, the start is the joint's measured angle when the window opens.
-The goal changes from step to step (walking, turning, stopping), so the agent sees the joint angle measured from
-the goal (angle - goal, discretised into bins): its lookup table then holds one policy for every stride. Every
-control tick (10 ms) the agent picks an angle increment (at most ``max_step_deg``) that is sent to the joint's servo
-instead of the pattern generator's reference; iterations are the ticks it used. The hierarchy is the order of the
-windows: the first joint of ``joint_order`` (the hip) works in the first three eighths of the swing, the second (the
-knee) from mid-swing to three quarters and the third (the ankle) from eleven sixteenths until touch-down; a joint
-outside its window follows the pattern generator, and one that has reached its goal holds it until its window
-closes. An episode ends when the goal is reached (the iterations stop counting) or when its window closes. The
-stance leg and the ankle rolls stay with the pattern generator and the balance controllers. A fall is counted, ends
-the step's episodes (fell = true), and the robot is reset; the session continues.
+and standing stay with the pattern generator). The walker plans elastic, quasi-static steps (``walker_config``:
+``gait.PatternGenerator.plan_static``): a weight shift in double support brings the CoM to rest over the stance
+sole, the pattern lifts the swing foot, and the schedule holds there (``plan.hold``) for as long as the swing leg's
+agents take, the body still on one foot (sag compensation, the stance ankle's balance, ``biplab.sim.stance``). The
+hip, knee and ankle pitch agents then run one episode each, one after the other (``joint_order``, the paper's
+hierarchy): the hip swings the lifted leg forward, the knee extends it, the ankle sets the sole (until its turn the
+ankle keeps the sole's swing tilt, ``gait.PatternGenerator.swing_ankle``). An episode starts from the measured
+angle; its goal is the joint's angle in ``plan.swing_goal``, the pose from which the pattern lowers the foot onto
+its foothold. The agent sees the measured angle minus the goal in bins (its lookup table holds one policy for every
+stride); each control tick (10 ms) its increment (at most ``max_step_deg``) moves the joint's servo command, and
+nothing else moves the joint meanwhile; a joint that has reached its goal holds it. When the ankle is done the
+walker's ``landing_wait`` hook lets the schedule go on: the pattern lowers the foot and touch-down follows, so a
+stride's simulated time depends on the policy. An episode ends at its goal (``end_reason`` goal), by the stuck rule
+(the paper's: a joint that has not reached its goal within ``stuck_seconds``, 10 s, is moved on to it at the
+largest increment, each such tick counted in ``stuck_moves``; end_reason stuck), or at a fall (the step's episodes
+end, fell = true, the robot is reset and the session continues). The stance leg, hip yaw and roll, the ankle rolls
+and the balance controllers stay with the walker. ``policies.use`` replaces the agents by a baseline for
+``biplab.experiment.ablation``.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ from biplab.experiment.trace import StrideRecorder, scene_of
 from biplab.experiment.vision_goal import VisionGoal
 from biplab.record import Checkpoint, EpisodeBatch, RunInfo
 from biplab.rl import JointAgent
-from biplab.sim import body, load, walker as walker_mod, zmp
+from biplab.sim import body, gait, load, walker as walker_mod, zmp
 
 PHASES = ("learn", "execute")
 # Session i (0-based, in config.strides order) numbers its control ticks from i * STEP_BLOCK, so that every
@@ -56,7 +61,9 @@ class _Episode:
     steps: list = dataclasses.field(default_factory=list)
     q_rows: list = dataclasses.field(default_factory=list)  # Q(state, .) before each step's update (when traced)
     held: float | None = None  # the goal, held once reached
-    closed: bool = False  # its row has been written (a reached episode stays open, held, until its window ends)
+    command: float | None = None  # the joint's servo command (deg), moved by each increment
+    stuck_moves: int = 0  # ticks the stuck rule moved the joint on after the limit (the agent's episode over)
+    closed: bool = False  # its row has been written (a reached episode stays open, held, until the step ends)
 
 
 @dataclasses.dataclass
@@ -76,7 +83,7 @@ class _Stride:
     plan: object = None  # the walker's current step plan
     plan_tick: int = 0  # ticks into it
     open_eps: dict = dataclasses.field(default_factory=dict)  # joint -> _Episode
-    schedule: dict = dataclasses.field(default_factory=dict)  # the step's episode windows (empty: not a stride's)
+    schedule: dict = dataclasses.field(default_factory=dict)  # the step's episodes (empty: not a stride's)
 
 
 class Session:
@@ -93,8 +100,9 @@ class Session:
         self.physics = self.env.physics
         self.dt = self.env.control_timestep()
         self.joints = self.physics.joint_names()
-        self.walker = walker_mod.Walker(walker_mod.WalkerConfig(), self.dt, config.variant)
+        self.walker = walker_mod.Walker(walker_config(), self.dt, config.variant)
         self.walker.reset(self.physics)
+        self.walker.landing_wait = self._swing_owner  # a stride's step holds for its swing leg's agents
         self.agents = {}
         for (leg, joint), ss in zip(((leg, joint) for leg in body.LEGS for joint in body.RL_JOINTS), agent_seeds):
             self.agents[(leg, joint)] = JointAgent(config.agent_config(leg, joint, self.dt),
@@ -112,6 +120,12 @@ class Session:
         self._carried = None  # joint references of a tick computed at the end of the previous stride
         self._prev_vel = self.physics.center_of_mass_velocity()
         self._frames_seen = 0
+        self._current: _Stride | None = None  # the stride being walked (the walker's landing_wait reads it)
+        self.policy = "agent"  # or a baseline of biplab.experiment.policies (the ablation's)
+        ranges = body.joint_ranges(variant=config.variant)
+        self._range = [ranges[name] for name in self.joints]
+        self.stuck_ticks = config.agent_config("left", "hip", self.dt).stuck_ticks
+        self.last_stride_sim_s = 0.0
 
     # --- the walk ---------------------------------------------------------------------------------------------
     def _goal(self):
@@ -164,7 +178,8 @@ class Session:
             if stride == 1:
                 rec.event(self.step, self.physics.data.time, f"session {self.n_strides}: {phase} phase begins")
             rec.event(self.step, self.physics.data.time, f"session {self.n_strides}: {phase} stride {stride}")
-        return _Stride(phase, stride, rec)
+        self._current = _Stride(phase, stride, rec)
+        return self._current
 
     def _reference(self) -> np.ndarray:
         """The walker's joint references for this tick, toward the current goal."""
@@ -185,24 +200,27 @@ class Session:
         return False
 
     def _windows(self, st: "_Stride") -> None:
-        """Close the episodes whose window ends at this tick (back to the pattern) and open those it starts."""
-        for joint, (start_tick, end_tick) in st.schedule.get("windows", {}).items():
-            if st.plan_tick == end_tick and joint in st.open_eps:
-                self._close({joint: st.open_eps[joint]}, st.phase, st.stride, st.episodes_rows, st.q_rows,
-                            fell=False)
-                del st.open_eps[joint]
-            if st.plan_tick == start_tick:
-                leg = st.plan.swing_leg
-                idx = self.joints.index(f"{leg}_{body.RL_DOF[joint]}")
-                goal = float(st.plan.joints_deg[end_tick - 1, idx])
-                start = float(self.physics.joint_angle_array()[idx])
-                self.agents[(leg, joint)].begin_episode(start - goal, 0.0, st.phase)  # goal-relative angle
-                st.open_eps[joint] = _Episode(leg, joint, idx, goal, start, time.perf_counter())
+        """At the step's hold, open the next joint's episode once the one before it has ended (hip, knee, ankle)."""
+        sch = st.schedule
+        if (not sch or sch["next"] >= len(sch["order"]) or self.walker.schedule_tick != sch["hold"]
+                or not all(ep.closed for ep in st.open_eps.values())):
+            return
+        joint = sch["order"][sch["next"]]
+        sch["next"] += 1
+        leg, idx = sch["leg"], sch["index"][joint]
+        goal = float(st.plan.swing_goal[idx])
+        start = float(self.physics.joint_angle_array()[idx])
+        self.agents[(leg, joint)].begin_episode(start - goal, 0.0, st.phase)  # the goal-relative angle
+        st.open_eps[joint] = _Episode(leg, joint, idx, goal, start, time.perf_counter(), command=start)
 
     def _act(self, st: "_Stride", ref: np.ndarray) -> tuple[np.ndarray | None, dict]:
-        """Each open episode's agent picks its joint's increment into ``ref``; returns the goals (traced runs)
-        and the decisions."""
+        """Each open episode's agent moves its joint's servo command in ``ref`` by its increment (past the stuck
+        limit the stuck rule moves it on instead); a reached joint holds its goal, and until its turn the ankle keeps
+        the sole's swing tilt. Returns the goals (traced runs) and the decisions."""
         goals = np.array(ref, dtype=float) if st.rec is not None else None  # the pattern's reference
+        sch = st.schedule
+        if not sch or not sch["order"] or self.walker.schedule_tick != sch["hold"]:
+            return goals, {}
         angles = self.physics.joint_angle_array()
         decisions = {}
         for joint, ep in st.open_eps.items():
@@ -211,9 +229,20 @@ class Session:
             if ep.held is not None:
                 ref[ep.index] = ep.held
                 continue
-            d = self.agents[(ep.leg, joint)].act(float(angles[ep.index]) - ep.goal)
-            decisions[joint] = d
-            ref[ep.index] = angles[ep.index] + d.increment_deg
+            if len(ep.steps) >= self.stuck_ticks:  # the stuck rule: the largest increment toward the goal
+                step = min(self.config.max_step_deg, abs(ep.goal - angles[ep.index]))
+                ep.command = float(angles[ep.index]) + math.copysign(step, ep.goal - angles[ep.index])
+                ep.stuck_moves += 1
+            else:
+                d = self.agents[(ep.leg, joint)].act(float(angles[ep.index]) - ep.goal)
+                decisions[joint] = d
+                ep.command = float(np.clip(angles[ep.index] + d.increment_deg, *self._range[ep.index]))
+            ep.command += float(self.walker.sag_deg[ep.index])  # the servo's sag under the leg's own weight
+            ref[ep.index] = ep.command
+        if "ankle" not in st.open_eps:
+            idx = sch["index"]
+            ref[idx["ankle"]] = self.walker.pg.swing_ankle(sch["leg"], st.plan.swing_goal, angles[idx["hip"]],
+                                                           angles[idx["knee"]])
         return goals, decisions
 
     def _step(self, st: "_Stride", ref: np.ndarray, goals, decisions: dict):
@@ -241,12 +270,24 @@ class Session:
                     rec.event(step_no, physics.data.time, f"stuck rule moved {ep.leg} {joint} on", "WARN")
             if tr.reached_goal:
                 ep.held = ep.goal
-                self._close({joint: ep}, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=False,
-                            keep=st.open_eps)
+                self._close({joint: ep}, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=False)
+        self._stuck(st, angles, step_no)
         if rec is not None:
             rec.tick(step_no, physics, angles, ref, goals, com, (zx, zy), hull)
         self._detections(st.phase, st.stride, step_no, st.det_rows, rec)
         return ts, step_no
+
+    def _stuck(self, st: "_Stride", angles: np.ndarray, step_no: int) -> None:
+        """Episodes past the stuck limit: an event when the stuck rule takes over, the end when the joint is there."""
+        for joint, ep in st.open_eps.items():
+            if ep.closed or len(ep.steps) < self.stuck_ticks:
+                continue
+            if ep.stuck_moves == 1 and st.rec is not None:
+                st.rec.event(step_no, self.physics.data.time, f"stuck rule moved {ep.leg} {joint} on (its goal not "
+                             f"reached in {self.config.stuck_seconds:g} s)", "WARN")
+            if abs(float(angles[ep.index]) - ep.goal) <= self.config.goal_tolerance_deg:
+                ep.held = ep.goal
+                self._close({joint: ep}, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=False)
 
     def _fell(self, st: "_Stride", step_no: int) -> None:
         """A fall: end the step's episodes, count it, start again from the start pose."""
@@ -256,9 +297,8 @@ class Session:
             st.rec.event(step_no, self.physics.data.time, f"fell (fall {self.falls} of this session); reset", "WARN")
         self._close(st.open_eps, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=True)
         if st.schedule:  # a stride's step: its joints' episodes end here, opened or not
-            for joint in st.schedule["windows"]:
-                if not any(r["joint"] == joint and r["leg"] == st.plan.swing_leg for r in st.episodes_rows):
-                    self._empty_episode(st.plan.swing_leg, joint, st.phase, st.stride, st.episodes_rows, st.q_rows)
+            for joint in st.schedule["order"][st.schedule["next"]:]:
+                self._empty_episode(st.plan.swing_leg, joint, st.phase, st.stride, st.episodes_rows, st.q_rows)
             st.done_legs.add(st.plan.swing_leg)
         self.env.reset()
         self.walker.reset(self.physics)
@@ -277,6 +317,7 @@ class Session:
                          f"({'reached' if dist <= self.task.REACH_M else 'not reached'}); the target moved")
 
     def _end_stride(self, st: "_Stride", wall0: float) -> dict:
+        self.last_stride_sim_s = st.ticks * self.dt
         gait = self._gait_row(st.phase, st.stride, st.inside / max(st.ticks, 1), st.fell)
         for row in st.episodes_rows:
             self.iterations[st.phase].setdefault(row["joint"], []).append(row["iterations"])
@@ -286,21 +327,34 @@ class Session:
         return gait
 
     def _schedule(self, plan, done_legs: set, step_length: float) -> dict:
-        """Return the episode windows of a walking step whose leg has not yet swung in this stride.
+        """The swing leg's episodes of a walking step whose leg has not yet swung in this stride ({} otherwise).
 
-        Only steps that walk forward (at least ``MIN_STEP_M``) are strides' steps: turning in place, the closing
-        step and standing stay with the pattern generator (they are the walker's most fragile moments).
+        Only quasi-static steps that walk forward (at least ``MIN_STEP_M``) are strides' steps: turning in place,
+        the closing step and standing stay with the pattern generator. The episodes run while the step holds
+        (``plan.hold``), one joint after the other in ``joint_order``; with the ``pattern`` policy there are none
+        (the pattern swings the leg, on its own schedule).
         """
-        if plan.swing_leg is None or plan.swing_leg in done_legs or step_length < MIN_STEP_M:
+        if (plan.swing_leg is None or plan.swing_leg in done_legs or step_length < MIN_STEP_M
+                or plan.hold is None):
             return {}
-        swing = plan.land - plan.lift
-        windows = {joint: (plan.lift + int(round(a * swing)), plan.lift + int(round(b * swing)))
-                   for joint, (a, b) in zip(self.config.joint_order, SWING_WINDOWS)}
-        return {"windows": windows, "legs": (plan.swing_leg,)}
+        leg = plan.swing_leg
+        index = {j: self.joints.index(f"{leg}_{body.RL_DOF[j]}") for j in body.RL_JOINTS}
+        order = () if self.policy == "pattern" else tuple(self.config.joint_order)
+        return {"legs": (leg,), "leg": leg, "hold": plan.hold, "index": index, "next": 0, "order": order}
 
-    def _close(self, open_eps: dict, phase: str, stride: int, episodes_rows: list, q_rows: list, fell: bool,
-               keep: dict | None = None) -> None:
-        """End the given open episodes and turn them into rows (``keep``: the dict they stay in, held)."""
+    def _swing_owner(self) -> bool | None:
+        """Asked by the walker at a step's hold: True while the swing leg's agents still move their joints (the
+        body holds still), False once they are done (the pattern lowers the foot), None when the pattern swings."""
+        st = self._current
+        sch = st.schedule if st is not None else {}
+        if not sch or not sch["order"]:
+            return None
+        return sch["next"] < len(sch["order"]) or any(not ep.closed for ep in st.open_eps.values())
+
+    def _close(self, open_eps: dict, phase: str, stride: int, episodes_rows: list, q_rows: list, fell: bool) -> None:
+        """End the given open episodes and turn them into rows (they stay where they are, held, till the step ends);
+        ``end_reason``: fall, stuck (the stuck rule moved the joint on: the limit or, in execution, a cycle in the
+        lookup table) or goal."""
         for joint, ep in list(open_eps.items()):
             if ep.closed:
                 continue
@@ -313,6 +367,8 @@ class Session:
                                       sim_time_s=float(self.physics.data.time), start_deg=ep.start,
                                       goal_deg=ep.goal, reached_goal=summary.reached_goal,
                                       lookup_misses=summary.lookup_misses, fell=fell,
+                                      end_reason="fall" if fell else "stuck" if summary.stuck_moves + ep.stuck_moves
+                                      else "goal", stuck_moves=summary.stuck_moves + ep.stuck_moves,
                                       _steps=[dict(key, **dict(zip(_STEP_FIELDS, row))) for row in ep.steps],
                                       _q=ep.q_rows))
             q = agent.q_table
@@ -356,6 +412,9 @@ class Session:
     def _write(self, phase, stride, episodes_rows, q_rows, det_rows, gait, rec) -> None:
         """Send the stride to the sink as one batch, with the lookup tables after the last learning stride and
         the session's checkpoint (so the rows and the state to go on from them commit together)."""
+        self.last_episodes = episodes_rows
+        if not episodes_rows:  # the pattern baseline has no episodes: nothing for the tables (the ablation reads
+            return             # its gait rows from run_stride)
         steps = [s for e in episodes_rows for s in e.pop("_steps")]
         step_q = [q for e in episodes_rows for q in e.pop("_q")]
         q_values = {k: _concat([part[k] for part in q_rows]) for k in q_rows[0]} if q_rows else None
@@ -409,14 +468,6 @@ class Session:
         return rows
 
 
-# Each joint's episode window within the swing (fractions from lift-off to touch-down), by its place in
-# joint_order: the first (the hip) swings the leg forward in the first three eighths; the second (the knee) extends
-# it from mid-swing to three quarters, and the third (the ankle) levels the sole from eleven sixteenths to
-# touch-down. The goal of an episode is the pattern generator's reference at the end of its window, and an agent
-# (up to max_step_deg a tick) reaches it well before the window closes, then holds it: with long windows the swing
-# leg got to its end-of-window pose about 20 ticks ahead of the rest of the body and spun the stance foot, so the
-# windows are short, keeping each goal close in time to the pattern.
-SWING_WINDOWS = ((0.0, 0.375), (0.5, 0.75), (0.6875, 1.0))
 MIN_STEP_M = 0.05  # a step shorter than this (turning in place, closing the feet) is not a stride's step
 _KEY = ("phase", "n_strides", "stride", "leg", "joint")
 _STEP_FIELDS = ("iteration", "step", "sim_time_s", "state", "action", "next_state", "angle_deg", "goal_deg",
@@ -424,6 +475,11 @@ _STEP_FIELDS = ("iteration", "step", "sim_time_s", "state", "action", "next_stat
 _STEP_COLUMNS = _KEY + _STEP_FIELDS
 _DET_COLUMNS = ("phase", "n_strides", "stride", "step", "label", "x0", "y0", "x1", "y1", "range_m", "bearing_deg",
                 "est_x", "est_y", "true_x", "true_y")
+
+
+def walker_config() -> walker_mod.WalkerConfig:
+    """The experiment's walker: elastic, quasi-static steps, so that a swing may last as long as its agents take."""
+    return walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static"))
 
 
 def _columns(rows: list[dict], names: tuple[str, ...] | None = None) -> dict:

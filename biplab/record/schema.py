@@ -20,14 +20,16 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 # Bump on any change to TABLES (names, columns, types, nullability, allowed values, keys).
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 # Older versions this biplab upgrades in place when it opens a file for writing (see DuckDBSink).
-UPGRADABLE_FROM = (1,)
+UPGRADABLE_FROM = (1, 2)
 
 PHASES = ("learn", "execute")
 LEGS = ("left", "right")
 JOINTS = ("hip", "knee", "ankle")
 RUN_STATUSES = ("running", "complete", "interrupted", "failed")
+# How an episode ended (episodes.end_reason); "window" only in rows written before version 3.
+END_REASONS = ("goal", "stuck", "fall", "window")
 FINAL_STATUSES = ("complete", "interrupted", "failed")
 
 # DuckDB type -> Arrow type used for validated batches.
@@ -173,6 +175,12 @@ EPISODES = Table(
         _c("lookup_misses", "INTEGER", "", "execute-phase states missing from the lookup table (0 in learn)",
            minimum=0),
         _c("fell", "BOOLEAN", "", "the biped fell during the episode"),
+        _c("end_reason", "VARCHAR", "", "how the episode ended: goal (reached), stuck (the stuck rule moved the joint "
+           "on: past the stuck limit or, in execution, at a cycle in the lookup table), fall; rows upgraded from "
+           "version 2: window (their swing window closed first)", values=END_REASONS),
+        _c("stuck_moves", "INTEGER", "", "ticks the stuck rule moved the joint on (past the limit: after the "
+           "agent's iterations; a lookup-table cycle: among them); NULL in rows upgraded from version 2",
+           nullable=True, minimum=0),
     ),
     primary_key=tuple(c.name for c in _EPISODE_KEY),
 )
@@ -287,9 +295,13 @@ EPISODE_TABLES = ("steps", "q_values", "gait", "detections", "lookup", "checkpoi
 # Tables the analysis reads (the internal checkpoints table is not among them).
 DATA_TABLES = ("runs", "episodes", "steps", "lookup", "q_values", "gait", "detections")
 
-# How a version-1 file becomes version 2 (DuckDBSink runs these in one transaction).
+# How a version-n file becomes version n + 1 (DuckDBSink runs them, in order, in one transaction). Version 2's
+# episodes ended at their goal, at a fall or when their swing window closed: end_reason says which.
 UPGRADES = {
     1: ["ALTER TABLE runs ADD COLUMN rrd_path VARCHAR", CHECKPOINTS.ddl()],
+    2: ["ALTER TABLE episodes ADD COLUMN end_reason VARCHAR",
+        "UPDATE episodes SET end_reason = CASE WHEN fell THEN 'fall' WHEN reached_goal THEN 'goal' ELSE 'window' END",
+        "ALTER TABLE episodes ADD COLUMN stuck_moves INTEGER"],
 }
 
 

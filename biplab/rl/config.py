@@ -54,7 +54,7 @@ class AgentConfig:
     bin_width_deg: float = 2.0
     # Actions: angle increments (deg), increments_per_side evenly spaced magnitudes up to max_step_deg on
     # each side of 0 (the rate limit: no command changes the joint by more than max_step_deg per tick).
-    max_step_deg: float = 8.0
+    max_step_deg: float = 2.0
     increments_per_side: int = 2
     # Whether "hold" (increment 0) is an action; off by default, since holding never nears the goal.
     include_zero_action: bool = False

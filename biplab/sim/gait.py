@@ -48,7 +48,7 @@ class StaticSwing:
 
     shift_s: float = 1.4  # double support: the CoM from rest to rest over the stance sole
     # the swing's phases: lift the foot, swing the hip, extend the knee, set the ankle, lower the foot
-    phases_s: tuple[float, float, float, float, float] = (0.20, 0.30, 0.30, 0.20, 0.15)
+    phases_s: tuple[float, float, float, float, float] = (0.5, 0.5, 0.5, 0.5, 0.5)
     settle_ticks: int = 2  # ticks after the planned touch-down
     com_inset_m: float = 0.0  # the CoM rests this far from the stance sole's centre toward the other foot
     hip_lift_deg: float = 0.0  # the lift's hip flexion

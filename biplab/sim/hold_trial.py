@@ -23,7 +23,7 @@ from biplab.sim import gait, load, walker as walker_mod, zmp
 def trial(steps: int, seed: int, sag: bool = True, balance: bool = True, phase_s: float | None = None,
           com_inset_m: float = 0.0) -> dict:
     """Walk ``steps`` quasi-static steps; return falls, ZMP-inside ratio, simulated and wall seconds."""
-    static = gait.StaticSwing(com_inset_m=com_inset_m)
+    static = gait.StaticSwing(com_inset_m=com_inset_m)  # the default phases unless --phase-s
     if phase_s is not None:
         static = dataclasses.replace(static, phases_s=(phase_s,) * 5)
     config = walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static", static=static), sag_compensation=sag,

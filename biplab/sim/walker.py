@@ -72,6 +72,8 @@ class Walker:
         self.balance = stance.StanceBalance()
         self.leveller = stance.SoleLeveller()
         self.foot_force = stance.FootForceControl()
+        self.sag_deg = np.zeros(len(names))  # the last tick's sag compensation (deg per joint; whoever else
+        # commands a servo adds it too)
         self._balanced: tuple[str, str] | None = None  # (stance, swing) legs the corrections are on
 
     # --- lifecycle ------------------------------------------------------------------------------------------
@@ -133,7 +135,8 @@ class Walker:
             if self._sag is None:
                 self._sag = stance.SagCompensation(physics.model.ptr, self.variant)
             share = stance.load_share(stance.contact_loads(physics))
-            ref += self._sag.offsets_deg(physics, share)
+            self.sag_deg = self._sag.offsets_deg(physics, share)
+            ref += self.sag_deg
         if cfg.foot_force and plan.jac_foot_up is not None:
             self._foot_force(physics, ref, plan, k)
         if self._ankle_cols is None or not cfg.stance_balance:

@@ -1,0 +1,36 @@
+"""A version-2 database (episodes without end_reason and stuck_moves) is upgraded in place, rows kept."""
+
+import duckdb
+import pytest
+
+from biplab.record import DuckDBSink
+from biplab.record.duckdb_sink import SchemaVersionError, connect_readonly
+from biplab.experiment import loop
+from biplab.experiment.config import ExperimentConfig
+
+
+def test_a_version_2_file_gets_end_reasons_from_its_rows(tmp_path):
+    path = tmp_path / "v2.duckdb"
+    with DuckDBSink(path) as db:
+        loop.run(ExperimentConfig(strides=(1,), vision=False, seed=2), db, "old")
+    con = duckdb.connect(str(path))
+    before = con.execute("SELECT count(*), count(*) FILTER (WHERE fell), count(*) FILTER (WHERE reached_goal AND NOT fell)"
+                         " FROM episodes").fetchone()
+    con.execute("ALTER TABLE episodes DROP COLUMN stuck_moves")
+    con.execute("ALTER TABLE episodes DROP COLUMN end_reason")
+    con.execute("UPDATE episodes SET reached_goal = false WHERE joint = 'ankle' AND NOT fell")  # a closed window
+    con.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+    con.close()
+    with pytest.raises(SchemaVersionError, match="schema version 2; .*upgrades it"):
+        connect_readonly(path)
+    with DuckDBSink(path) as db:
+        assert db.upgraded_from == 2
+    con = connect_readonly(path)
+    try:
+        reasons = dict(con.execute("SELECT end_reason, count(*) FROM episodes GROUP BY ALL").fetchall())
+        windows = con.execute("SELECT count(*) FROM episodes WHERE joint = 'ankle' AND NOT fell").fetchone()[0]
+        assert sum(reasons.values()) == before[0] and reasons.get("fall", 0) == before[1]
+        assert reasons.get("window", 0) == windows
+        assert con.execute("SELECT count(*) FROM episodes WHERE stuck_moves IS NOT NULL").fetchone()[0] == 0
+    finally:
+        con.close()
