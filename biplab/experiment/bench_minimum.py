@@ -10,35 +10,15 @@ increment in one 10 ms tick, so ceil(|goal - start| / max_step) is not reachable
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 
 import numpy as np
 
 from biplab import cli
 from biplab.experiment import loop
+from biplab.experiment.policies import OracleAgent
 from biplab.experiment.config import ExperimentConfig
 from biplab.record import MemorySink, RunInfo
-from biplab.rl import JointAgent
-from biplab.rl.core import toward_goal_action
-
-
-class OracleAgent(JointAgent):
-    """A joint agent whose every choice is the largest increment toward its goal (no table read decides it).
-
-    It keeps the agent's bookkeeping (``JointAgent.act`` still runs, so iterations, rewards and the episode's end
-    are counted as for any agent) and sends the oracle's increment instead of the agent's.
-    """
-
-    def begin_episode(self, start_deg: float, goal_deg: float, phase: str = "learn") -> None:
-        self.goal_deg = goal_deg
-        super().begin_episode(start_deg, goal_deg, phase)
-
-    def act(self, current_deg: float):
-        decision = super().act(current_deg)
-        action = toward_goal_action(self.increments, self.goal_deg, current_deg)
-        return dataclasses.replace(decision, action=action, increment_deg=float(self.increments[action]),
-                                   random_value=float("nan"), explored=False, source="forced")
 
 
 def medians(n_strides: int, seed: int, oracle: bool) -> dict[str, float]:

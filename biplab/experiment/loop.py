@@ -365,7 +365,7 @@ class Session:
             episodes_rows.append(dict(key, iterations=summary.iterations, total_reward=summary.total_reward,
                                       mean_random=summary.mean_random, duration_s=time.perf_counter() - ep.wall0,
                                       sim_time_s=float(self.physics.data.time), start_deg=ep.start,
-                                      goal_deg=ep.goal, reached_goal=summary.reached_goal,
+                                      goal_deg=ep.goal, reached_goal=summary.reached_goal or ep.held is not None,
                                       lookup_misses=summary.lookup_misses, fell=fell,
                                       end_reason="fall" if fell else "stuck" if summary.stuck_moves + ep.stuck_moves
                                       else "goal", stuck_moves=summary.stuck_moves + ep.stuck_moves,

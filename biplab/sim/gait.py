@@ -445,7 +445,8 @@ class PatternGenerator:
         """The swing ankle's pitch (deg) through the hip's and knee's part of a quasi-static swing: the sole tilted
         ``static.toe_up_deg`` toes-up from the level sole of ``goal`` (a pose, J), within the ankle's range."""
         hip, knee, ank = (self.joints.index(f"{swing}_{d}") for d in ("hip_pitch", "knee_pitch", "ankle_pitch"))
-        value = level_ankle(goal, hip_deg, knee_deg, hip, knee, ank) + body.leg_sign(swing) * self.config.static.toe_up_deg
+        tilt = body.leg_sign(swing) * self.config.static.toe_up_deg
+        value = level_ankle(goal, hip_deg, knee_deg, hip, knee, ank) + tilt
         return np.clip(value, self._lower[ank], self._upper[ank])
 
     def _static_com(self, feet: dict, swing: str | None) -> np.ndarray:
