@@ -68,7 +68,7 @@ class Walker:
         names = gait.body.joint_names(variant)
         self._ankle_cols = ({leg: (names.index(f"{leg}_ankle_pitch"), names.index(f"{leg}_ankle_roll"))
                              for leg in ("left", "right")} if "left_ankle_roll" in names else None)
-        self._sag: stance.SagCompensation | None = None  # built on the first quasi-static tick, from the model
+        self._sag: stance.SagCompensation | None = None  # built at the first reset, from the model
         self.balance = stance.StanceBalance()
         self.leveller = stance.SoleLeveller()
         self.foot_force = stance.FootForceControl()
@@ -84,6 +84,8 @@ class Walker:
         if physics.hip_offset() != self.pg.hip_offset_m:  # plan for the body at hand (see body.Design)
             self.pg = gait.PatternGenerator(self.config.gait, self.dt, self.variant, hip_offset_m=physics.hip_offset())
         self.ctl = controllers.OnlineControllers(self.config.controllers, physics, self.config.gait.omega, self.dt)
+        if self.static and self._sag is None:  # built from the model once (a checkpoint writes its fields back)
+            self._sag = stance.SagCompensation(physics.model.ptr, self.variant)
         self._com = physics.center_of_mass()[:2]
         self._swing = "right"
         self._length = 0.0  # length of the last walking step
@@ -132,8 +134,6 @@ class Walker:
         after touch-down that correction fades out."""
         plan, k, cfg = self.plan, self.ctl.played, self.config
         if cfg.sag_compensation:
-            if self._sag is None:
-                self._sag = stance.SagCompensation(physics.model.ptr, self.variant)
             share = stance.load_share(stance.contact_loads(physics))
             self.sag_deg = self._sag.offsets_deg(physics, share)
             ref += self.sag_deg
