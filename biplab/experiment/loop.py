@@ -15,8 +15,9 @@ hierarchy): the hip swings the lifted leg forward, the knee extends it, the ankl
 ankle keeps the sole's swing tilt, ``gait.PatternGenerator.swing_ankle``). An episode starts from the measured
 angle; its goal is the joint's angle in ``plan.swing_goal``, the pose from which the pattern lowers the foot onto
 its foothold. The agent sees the measured angle minus the goal in bins (its lookup table holds one policy for every
-stride); each control tick (10 ms) its increment (at most ``max_step_deg``) moves the joint's servo command, and
-nothing else moves the joint meanwhile; a joint that has reached its goal holds it. When the ankle is done the
+stride); each control tick (10 ms) its increment (at most ``max_step_deg``) is how far the joint's servo command
+leads its measured angle (plus the servo's sag under the leg's own weight, ``walker.sag_deg``), and nothing else
+moves the joint meanwhile; a joint that has reached its goal holds it. When the ankle is done the
 walker's ``landing_wait`` hook lets the schedule go on: the pattern lowers the foot and touch-down follows, so a
 stride's simulated time depends on the policy. An episode ends at its goal (``end_reason`` goal), by the stuck rule
 (the paper's: a joint that has not reached its goal within ``stuck_seconds``, 10 s, is moved on to it at the
@@ -61,7 +62,7 @@ class _Episode:
     steps: list = dataclasses.field(default_factory=list)
     q_rows: list = dataclasses.field(default_factory=list)  # Q(state, .) before each step's update (when traced)
     held: float | None = None  # the goal, held once reached
-    command: float | None = None  # the joint's servo command (deg), moved by each increment
+    command: float | None = None  # the joint's servo command (deg): the measured angle plus the increment and sag
     stuck_moves: int = 0  # ticks the stuck rule moved the joint on after the limit (the agent's episode over)
     closed: bool = False  # its row has been written (a reached episode stays open, held, until the step ends)
 
