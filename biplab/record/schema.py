@@ -20,15 +20,17 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 # Bump on any change to TABLES (names, columns, types, nullability, allowed values, keys).
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 # Older versions this biplab upgrades in place when it opens a file for writing (see DuckDBSink).
-UPGRADABLE_FROM = (1, 2)
+UPGRADABLE_FROM = (1, 2, 3)
 
 PHASES = ("learn", "execute")
 LEGS = ("left", "right")
 JOINTS = ("hip", "knee", "ankle")
 EVENT_KINDS = ("weak_servo", "new_goals")  # the changes of the world (biplab.sim.world_change, but "none")
 RUN_STATUSES = ("running", "complete", "interrupted", "failed")
+# How an episode ended (episodes.end_reason); "window" only in rows written before version 4.
+END_REASONS = ("goal", "stuck", "fall", "window")
 FINAL_STATUSES = ("complete", "interrupted", "failed")
 
 # DuckDB type -> Arrow type used for validated batches.
@@ -174,6 +176,12 @@ EPISODES = Table(
         _c("lookup_misses", "INTEGER", "", "execute-phase states missing from the lookup table (0 in learn)",
            minimum=0),
         _c("fell", "BOOLEAN", "", "the biped fell during the episode"),
+        _c("end_reason", "VARCHAR", "", "how the episode ended: goal (reached), stuck (the stuck rule moved the joint "
+           "on: past the stuck limit or, in execution, at a cycle in the lookup table), fall; rows upgraded from "
+           "version 3 or older: window (their swing window closed first)", values=END_REASONS),
+        _c("stuck_moves", "INTEGER", "", "ticks the stuck rule moved the joint on (past the limit: after the "
+           "agent's iterations; a lookup-table cycle: among them); NULL in rows upgraded from version 3 or older",
+           nullable=True, minimum=0),
     ),
     primary_key=tuple(c.name for c in _EPISODE_KEY),
 )
@@ -305,9 +313,13 @@ EPISODE_TABLES = ("steps", "q_values", "gait", "detections", "events", "lookup",
 DATA_TABLES = ("runs", "episodes", "steps", "lookup", "q_values", "gait", "detections", "events")
 
 # How a version-k file becomes version k + 1 (DuckDBSink runs them, from the file's version on, in one transaction).
+# Version 3's episodes ended at their goal, at a fall or when their swing window closed: end_reason says which.
 UPGRADES = {
     1: ["ALTER TABLE runs ADD COLUMN rrd_path VARCHAR", CHECKPOINTS.ddl()],
     2: [EVENTS.ddl()],  # the changes of the world
+    3: ["ALTER TABLE episodes ADD COLUMN end_reason VARCHAR",
+        "UPDATE episodes SET end_reason = CASE WHEN fell THEN 'fall' WHEN reached_goal THEN 'goal' ELSE 'window' END",
+        "ALTER TABLE episodes ADD COLUMN stuck_moves INTEGER"],
 }
 
 
