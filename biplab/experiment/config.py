@@ -40,7 +40,19 @@ class ExperimentConfig:
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree
     reward_form: str = "abs"  # "abs" (default) or "signed" (the literal eq. 5)
     bin_width_deg: float = 2.0  # state discretisation of a joint angle
-    max_step_deg: float = 2.0  # largest lead of a joint's servo command over its angle per 10 ms tick (200 deg/s)
+    # An agent's iteration (the paper's: an action, then the joint moves to its next stable state): the action
+    # steps the joint's target by up to action_deg (increments_per_side evenly spaced magnitudes a side); each 10 ms
+    # tick the servo command leads the measured angle toward it by at most max_step_deg (200 deg/s); the iteration
+    # ends when the joint is within settle_deg of the target, or after iteration_max_s.
+    max_step_deg: float = 2.0
+    action_deg: float = 9.0
+    increments_per_side: int = 3
+    settle_deg: float = 1.0
+    iteration_max_s: float = 0.5
+    # No action sets a target further than this outside the span from the episode's start to its goal (the joint's
+    # range bounds it too): exploration stays within the swing, where the stance foot can hold the body.
+    explore_margin_deg: float = 10.0
+    overshoot_margin_deg: float = 3.0  # past the goal: the swing goal's foot is 4.5 cm above the floor
     goal_tolerance_deg: float = 2.0  # |goal - angle| at or below this reaches the goal
     stuck_seconds: float = 10.0  # the stuck rule's limit (section 2.3): a joint is then moved on to its goal
     # The baselines' own hyper-parameters (biplab.rl.AgentConfig; each algorithm reads only its own).
@@ -86,7 +98,8 @@ class ExperimentConfig:
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {value!r}")
         for name in ("learning_rate", "reward_alpha", "bin_width_deg", "max_step_deg", "vision_rate_hz",
-                     "goal_tolerance_deg", "stuck_seconds"):
+                     "goal_tolerance_deg", "stuck_seconds", "action_deg", "settle_deg", "iteration_max_s",
+                     "explore_margin_deg", "overshoot_margin_deg"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be positive, got {value!r}")
@@ -129,7 +142,8 @@ class ExperimentConfig:
         lo, hi = body.joint_ranges(variant=self.variant)[f"{leg}_{body.RL_DOF[joint]}"]
         span = hi - lo
         return AgentConfig(algorithm=self.algorithm, lo_deg=-span, hi_deg=span, bin_width_deg=self.bin_width_deg,
-                           max_step_deg=self.max_step_deg, epsilon=self.epsilon, epsilon_decay=self.epsilon_decay,
+                           max_step_deg=self.action_deg, increments_per_side=self.increments_per_side,
+                           epsilon=self.epsilon, epsilon_decay=self.epsilon_decay,
                            learning_rate=self.learning_rate, gamma=self.gamma, reward_alpha=self.reward_alpha,
                            reward_form=self.reward_form, goal_tolerance_deg=self.goal_tolerance_deg,
                            q_decay_rate=self.q_decay_rate, planning_steps=self.planning_steps, kappa=self.kappa,

@@ -63,7 +63,12 @@ class _Episode:
     steps: list = dataclasses.field(default_factory=list)
     q_rows: list = dataclasses.field(default_factory=list)  # Q(state, .) before each step's update (when traced)
     held: float | None = None  # the goal, held once reached
-    command: float | None = None  # the joint's servo command (deg): the measured angle plus the increment and sag
+    command: float | None = None  # the joint's servo command (deg): the measured angle plus its lead and sag
+    target: float | None = None  # where the iteration under way moves the joint (deg): its angle plus the action
+    decision: object = None  # the agent's decision of the iteration under way (None: between iterations)
+    iteration_ticks: int = 0  # ticks into the iteration under way
+    ticks: int = 0  # ticks since the episode opened (the stuck rule's clock)
+    envelope: tuple = (-math.inf, math.inf)  # the targets an action may set (deg): around start and goal
     stuck_moves: int = 0  # ticks the stuck rule moved the joint on after the limit (the agent's episode over)
     closed: bool = False  # its row has been written (a reached episode stays open, held, until the step ends)
 
@@ -127,8 +132,10 @@ class Session:
         self.policy = "agent"  # or a baseline of biplab.experiment.policies (the ablation's)
         ranges = body.joint_ranges(variant=config.variant)
         self._range = [ranges[name] for name in self.joints]
-        self.stuck_ticks = config.agent_config("left", "hip", self.dt).stuck_ticks
+        self.stuck_ticks = max(1, math.floor(config.stuck_seconds / self.dt + 1e-9))  # the stuck rule's limit
+        self.iteration_ticks = max(1, math.floor(config.iteration_max_s / self.dt + 1e-9))  # an iteration's longest
         self.last_stride_sim_s = 0.0
+        self._last_zmp = (0.0, 0.0, False)  # the last tick's cart-table ZMP x, y and whether it was inside
 
     # --- the walk ---------------------------------------------------------------------------------------------
     def _goal(self):
@@ -215,33 +222,42 @@ class Session:
         goal = float(st.plan.swing_goal[idx])
         start = float(self.physics.joint_angle_array()[idx])
         self.agents[(leg, joint)].begin_episode(start - goal, 0.0, st.phase)  # the goal-relative angle
-        st.open_eps[joint] = _Episode(leg, joint, idx, goal, start, time.perf_counter(), command=start)
+        lo, hi = self._range[idx]
+        back, past = self.config.explore_margin_deg, self.config.overshoot_margin_deg  # beyond start, beyond goal
+        low, high = (start - back, goal + past) if start <= goal else (goal - past, start + back)
+        st.open_eps[joint] = _Episode(leg, joint, idx, goal, start, time.perf_counter(), command=start,
+                                      envelope=(max(lo, low), min(hi, high)))
 
     def _act(self, st: "_Stride", ref: np.ndarray) -> tuple[np.ndarray | None, dict]:
-        """Each open episode's agent moves its joint's servo command in ``ref`` by its increment (past the stuck
-        limit the stuck rule moves it on instead); a reached joint holds its goal, and until its turn the ankle keeps
-        the sole's swing tilt. Returns the goals (traced runs) and the decisions."""
+        """Each open episode's joint moves toward its iteration's target: between iterations its agent chooses
+        the next action (a step of the target, ``action_deg`` at most); every tick the servo command leads the
+        measured angle toward the target by at most ``max_step_deg`` (past the stuck limit the stuck rule moves
+        it to the goal instead). A reached joint holds its goal, and until its turn the ankle keeps the sole's
+        swing tilt. Returns the goals (traced runs) and this tick's new decisions."""
         goals = np.array(ref, dtype=float) if st.rec is not None else None  # the pattern's reference
         sch = st.schedule
         if not sch or not sch["order"] or self.walker.schedule_tick != sch["hold"]:
             return goals, {}
         angles = self.physics.joint_angle_array()
         decisions = {}
+        rate = self.config.max_step_deg
         for joint, ep in st.open_eps.items():
             if goals is not None:
                 goals[ep.index] = ep.goal
             if ep.held is not None:
                 ref[ep.index] = ep.held
                 continue
-            if len(ep.steps) >= self.stuck_ticks:  # the stuck rule: the largest increment toward the goal
-                step = min(self.config.max_step_deg, abs(ep.goal - angles[ep.index]))
-                ep.command = float(angles[ep.index]) + math.copysign(step, ep.goal - angles[ep.index])
+            angle = float(angles[ep.index])
+            if ep.ticks >= self.stuck_ticks and ep.decision is None:  # the stuck rule: straight to the goal
+                ep.target = ep.goal
                 ep.stuck_moves += 1
-            else:
-                d = self.agents[(ep.leg, joint)].act(float(angles[ep.index]) - ep.goal)
-                decisions[joint] = d
-                ep.command = float(np.clip(angles[ep.index] + d.increment_deg, *self._range[ep.index]))
-            ep.command += float(self.walker.sag_deg[ep.index])  # the servo's sag under the leg's own weight
+            elif ep.decision is None:  # a new iteration
+                d = self.agents[(ep.leg, joint)].act(angle - ep.goal)
+                decisions[joint] = ep.decision = d
+                ep.target = float(np.clip(angle + d.increment_deg, *ep.envelope))
+                ep.iteration_ticks = 0
+            lead = min(rate, max(-rate, ep.target - angle))
+            ep.command = angle + lead + float(self.walker.sag_deg[ep.index])  # the servo's sag under the leg
             ref[ep.index] = ep.command
         if "ankle" not in st.open_eps:
             idx = sch["index"]
@@ -250,8 +266,9 @@ class Session:
         return goals, decisions
 
     def _step(self, st: "_Stride", ref: np.ndarray, goals, decisions: dict):
-        """Step the physics with ``ref``, let the deciding agents observe where their joints went, record the
-        tick; returns the time step and the tick's number."""
+        """Step the physics with ``ref``; an iteration whose joint has settled at its target (or run out of time,
+        or met the stuck limit) ends: its agent observes where the joint went; record the tick. Returns the time
+        step and the tick's number."""
         physics, rec = self.physics, st.rec
         self.task.report_standing(self.walker.standing)
         ts = self.env.step(ref)
@@ -260,18 +277,27 @@ class Session:
         st.plan_tick += 1
         st.ticks += 1
         zx, zy, zin, com, hull = self._zmp()
+        self._last_zmp = (zx, zy, zin)
         st.inside += bool(zin)
         angles = physics.joint_angle_array()
-        for joint, d in decisions.items():
-            ep = st.open_eps[joint]
-            tr = self.agents[(ep.leg, joint)].observe(float(angles[ep.index]) - ep.goal)
-            ep.steps.append((len(ep.steps), step_no, physics.data.time, d.state, d.action, tr.next_state,
-                             float(angles[ep.index]), ep.goal, tr.reward, d.random_value, d.explored,
-                             tr.q_value, zx, zy, zin))
-            if rec is not None:
-                ep.q_rows.append(d.q_values)
-                if d.forced:
-                    rec.event(step_no, physics.data.time, f"stuck rule moved {ep.leg} {joint} on", "WARN")
+        if rec is not None:
+            for joint, d in decisions.items():
+                st.open_eps[joint].q_rows.append(d.q_values)
+        for joint, ep in st.open_eps.items():
+            if ep.closed or ep.held is not None:
+                continue
+            ep.ticks += 1
+            d = ep.decision
+            if d is None:
+                continue
+            ep.iteration_ticks += 1
+            angle = float(angles[ep.index])
+            if not (abs(ep.target - angle) <= self.config.settle_deg or ep.iteration_ticks >= self.iteration_ticks
+                    or ep.ticks >= self.stuck_ticks):
+                continue
+            tr = self._observe(ep, angle, step_no, (zx, zy, zin))
+            if rec is not None and d.forced:
+                rec.event(step_no, physics.data.time, f"stuck rule moved {ep.leg} {joint} on", "WARN")
             if tr.reached_goal:
                 ep.held = ep.goal
                 self._close({joint: ep}, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=False)
@@ -281,10 +307,19 @@ class Session:
         self._detections(st.phase, st.stride, step_no, st.det_rows, rec)
         return ts, step_no
 
+    def _observe(self, ep: _Episode, angle: float, step_no: int, zmp_tick: tuple):
+        """End the iteration under way: its agent observes the joint at ``angle``; its row joins the episode's."""
+        d, ep.decision = ep.decision, None
+        tr = self.agents[(ep.leg, ep.joint)].observe(angle - ep.goal)
+        ep.steps.append((len(ep.steps), step_no, self.physics.data.time, d.state, d.action, tr.next_state, angle,
+                         ep.goal, tr.reward, d.random_value, d.explored, tr.q_value, *zmp_tick))
+        self._last_zmp = zmp_tick
+        return tr
+
     def _stuck(self, st: "_Stride", angles: np.ndarray, step_no: int) -> None:
         """Episodes past the stuck limit: an event when the stuck rule takes over, the end when the joint is there."""
         for joint, ep in st.open_eps.items():
-            if ep.closed or len(ep.steps) < self.stuck_ticks:
+            if ep.closed or ep.held is not None or ep.ticks < self.stuck_ticks or ep.decision is not None:
                 continue
             if ep.stuck_moves == 1 and st.rec is not None:
                 st.rec.event(step_no, self.physics.data.time, f"stuck rule moved {ep.leg} {joint} on (its goal not "
@@ -362,6 +397,8 @@ class Session:
         for joint, ep in list(open_eps.items()):
             if ep.closed:
                 continue
+            if ep.decision is not None:  # a fall cut the iteration short: the agent sees where the joint went
+                self._observe(ep, float(self.physics.joint_angle_array()[ep.index]), self.step - 1, self._last_zmp)
             agent = self.agents[(ep.leg, joint)]
             summary = agent.end_episode()
             ep.closed = True
@@ -484,7 +521,7 @@ _DET_COLUMNS = ("phase", "n_strides", "stride", "step", "label", "x0", "y0", "x1
 
 def walker_config() -> walker_mod.WalkerConfig:
     """The experiment's walker: elastic, quasi-static steps, so that a swing may last as long as its agents take."""
-    return walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static"))
+    return walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static"), stance_balance=False)
 
 
 def _columns(rows: list[dict], names: tuple[str, ...] | None = None) -> dict:

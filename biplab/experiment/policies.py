@@ -4,8 +4,9 @@ benchmark (``biplab.experiment.bench_minimum``).
 Each is a ``JointAgent`` whose choice is replaced, so that the agent's bookkeeping (iterations, rewards, the
 episode's end) is counted as for a learning agent and the loop needs no second path:
 
-- ``OracleAgent``: the largest increment toward the goal on every tick (the fastest the rate limit allows);
-- ``RandomAgent``: a uniformly drawn increment on every tick, from its own generator.
+- ``OracleAgent``: every iteration, the action that lands the joint nearest its goal (the largest step toward it
+  that does not overshoot: the fewest iterations the action set allows);
+- ``RandomAgent``: a uniformly drawn action every iteration, from its own generator.
 
 The ``pattern`` policy has no agents at all: the session's ``policy`` attribute tells the loop to let the pattern
 generator play the swing (``use``).
@@ -18,13 +19,19 @@ import dataclasses
 import numpy as np
 
 from biplab.rl import JointAgent
-from biplab.rl.core import toward_goal_action
 
 POLICIES = ("agent", "pattern", "random", "oracle")
 
 
+def nearest_goal_action(increments: np.ndarray, goal_deg: float, current_deg: float) -> int:
+    """Index of the increment that lands ``current_deg`` nearest ``goal_deg`` (the larger step on a tie)."""
+    miss = np.abs(current_deg + increments - goal_deg)
+    best = np.flatnonzero(miss <= miss.min() + 1e-9)
+    return int(best[np.argmax(np.abs(increments[best]))])
+
+
 class OracleAgent(JointAgent):
-    """A joint agent whose every choice is the largest increment toward its goal (no table read decides it)."""
+    """A joint agent whose every choice lands the joint nearest its goal (no table read decides it)."""
 
     def begin_episode(self, start_deg: float, goal_deg: float, phase: str = "learn") -> None:
         self.goal_deg = goal_deg
@@ -32,7 +39,7 @@ class OracleAgent(JointAgent):
 
     def act(self, current_deg: float):
         decision = super().act(current_deg)
-        action = toward_goal_action(self.increments, self.goal_deg, current_deg)
+        action = nearest_goal_action(self.increments, self.goal_deg, current_deg)
         return dataclasses.replace(decision, action=action, increment_deg=float(self.increments[action]),
                                    random_value=float("nan"), explored=False, source="forced")
 
