@@ -12,9 +12,13 @@ def test_agent_defaults_equal_the_experiment_defaults():
     experiment, agent = ExperimentConfig(), AgentConfig()
     shared = {f.name for f in dataclasses.fields(AgentConfig)} & {f.name for f in dataclasses.fields(ExperimentConfig)}
     assert shared >= {"algorithm", "epsilon", "epsilon_decay", "gamma", "learning_rate", "bin_width_deg",
-                      "max_step_deg", "goal_tolerance_deg"}
+                      "increments_per_side", "goal_tolerance_deg"}
+    # max_step_deg: the agent's largest action, the experiment's action_deg; the experiment's own max_step_deg is
+    # its servo's rate, at most 4 deg a 10 ms tick (issue 11)
+    shared -= {"max_step_deg"}
     assert {k: getattr(agent, k) for k in shared} == {k: getattr(experiment, k) for k in shared}
-    assert (agent.algorithm, agent.dt_s, agent.max_step_deg) == ("paper_decay", 0.01, 2.0)  # issue 11: <= 4 deg a tick
+    assert agent.max_step_deg == experiment.action_deg == 9.0 and experiment.max_step_deg == 2.0
+    assert (agent.algorithm, agent.dt_s) == ("paper_decay", 0.01)
     assert agent.dt_s == walk_to_object.CONTROL_TIMESTEP
 
 

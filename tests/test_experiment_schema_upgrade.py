@@ -1,4 +1,4 @@
-"""A version-3 database (episodes without end_reason and stuck_moves) is upgraded in place, rows kept."""
+"""A version-3 database (episodes without end_reason, stuck_moves and sim_start_s) is upgraded in place, rows kept."""
 
 import duckdb
 import pytest
@@ -18,6 +18,7 @@ def test_a_version_3_file_gets_end_reasons_from_its_rows(tmp_path):
                          " FROM episodes").fetchone()
     con.execute("ALTER TABLE episodes DROP COLUMN stuck_moves")
     con.execute("ALTER TABLE episodes DROP COLUMN end_reason")
+    con.execute("ALTER TABLE episodes DROP COLUMN sim_start_s")
     con.execute("UPDATE episodes SET reached_goal = false WHERE joint = 'ankle' AND NOT fell")  # a closed window
     con.execute("UPDATE meta SET value = '3' WHERE key = 'schema_version'")
     con.close()
@@ -31,6 +32,7 @@ def test_a_version_3_file_gets_end_reasons_from_its_rows(tmp_path):
         windows = con.execute("SELECT count(*) FROM episodes WHERE joint = 'ankle' AND NOT fell").fetchone()[0]
         assert sum(reasons.values()) == before[0] and reasons.get("fall", 0) == before[1]
         assert reasons.get("window", 0) == windows
-        assert con.execute("SELECT count(*) FROM episodes WHERE stuck_moves IS NOT NULL").fetchone()[0] == 0
+        assert con.execute("SELECT count(*) FROM episodes WHERE stuck_moves IS NOT NULL OR sim_start_s IS NOT NULL"
+                           ).fetchone()[0] == 0
     finally:
         con.close()

@@ -21,7 +21,7 @@ def test_required_tables_and_columns_present():
     required = {
         "runs": "run_id status seed algorithm config started_at finished_at biplab_version heartbeat_at rrd_path",
         "episodes": "run_id phase n_strides stride leg joint iterations total_reward mean_random duration_s "
-                    "sim_time_s start_deg goal_deg reached_goal lookup_misses fell end_reason stuck_moves",
+                    "sim_time_s start_deg goal_deg reached_goal lookup_misses fell end_reason stuck_moves sim_start_s",
         "steps": "run_id phase n_strides stride leg joint iteration step sim_time_s state action next_state "
                  "angle_deg goal_deg reward random_value explored q_value zmp_x zmp_y zmp_inside",
         "lookup": "run_id n_strides leg joint state action next_state q_value",

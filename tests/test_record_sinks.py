@@ -262,8 +262,9 @@ def test_a_version_1_file_is_upgraded_in_place_and_keeps_its_rows(tmp_path):
     con.execute("ALTER TABLE runs DROP COLUMN rrd_path")
     con.execute("DROP TABLE checkpoints")
     con.execute("DROP TABLE events")
-    con.execute("ALTER TABLE episodes DROP COLUMN stuck_moves")  # and no version-3 columns
+    con.execute("ALTER TABLE episodes DROP COLUMN stuck_moves")  # and no version-4 columns
     con.execute("ALTER TABLE episodes DROP COLUMN end_reason")
+    con.execute("ALTER TABLE episodes DROP COLUMN sim_start_s")
     con.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
     con.close()
     with pytest.raises(SchemaVersionError, match="schema version 1; .*upgrades it"):

@@ -17,7 +17,7 @@ def small(**overrides) -> AgentConfig:
     """A [0, 30] deg joint, 1-deg bins (30 states), increments [-5, -2.5, 2.5, 5], lr 0.1, gamma 0.9, tolerance
     half a bin, a 0.02 s tick."""
     base = dict(lo_deg=0.0, hi_deg=30.0, learning_rate=0.1, gamma=0.9, reward_alpha=0.1, tie_break="lowest",
-                bin_width_deg=1.0, max_step_deg=5.0, goal_tolerance_deg=None, dt_s=0.02)
+                bin_width_deg=1.0, max_step_deg=5.0, increments_per_side=2, goal_tolerance_deg=None, dt_s=0.02)
     # paper rule with epsilon = decay = 1: threshold 1, every u < 1 exploits
     base.update(algorithm="paper_threshold", epsilon=1.0, epsilon_decay=1.0)
     base.update(overrides)

@@ -72,7 +72,8 @@ def _stride_batch(run_id, stride, score):
                     joint=[k[1] for k in keys], iterations=iterations, total_reward=[0.0] * 6,
                     mean_random=[0.5] * 6, duration_s=[0.1] * 6, sim_time_s=[float(stride)] * 6,
                     start_deg=[0.0] * 6, goal_deg=[1.0] * 6, reached_goal=[not fell] * 6, lookup_misses=[0] * 6,
-                    fell=[fell] * 6)
+                    fell=[fell] * 6, end_reason=["fall" if fell else "goal"] * 6, stuck_moves=[0] * 6,
+                    sim_start_s=[stride - 0.5] * 6)
     empty = {name: {c.name: [] for c in TABLES[name].batch_columns} for name in ("steps", "q_values")}
     events = None
     if stride == AT and "weak_servo" in run_id:

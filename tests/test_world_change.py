@@ -269,6 +269,8 @@ def test_a_version_2_file_gains_the_events_table(tmp_path):
     DuckDBSink(path).close()
     con = duckdb.connect(str(path))
     con.execute("DROP TABLE events")
+    for column in ("end_reason", "stuck_moves", "sim_start_s"):  # version 4's
+        con.execute(f"ALTER TABLE episodes DROP COLUMN {column}")
     con.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
     con.close()
     with DuckDBSink(path) as db:

@@ -9,8 +9,8 @@ is the joint's episode number within the session in time order (view ``episode_i
 faintly with a rolling mean over it; several runs of one configuration plot their mean with a 95 % Student-t band;
 several configurations (algorithms) get one line each. A cap that bounds a curve (episodes that ended neither at
 their goal nor by a fall all at one iteration count, such as a swing window closing) is drawn and labelled, read
-from the episodes themselves. The time figures show simulated time (iterations x the run's control tick, view
-``run_tick``) by default, or the wall-clock time this machine took.
+from the episodes themselves. The time figures show simulated time (each episode's own, view ``episode_index``)
+by default, or the wall-clock time this machine took.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ class FigureSpec:
     joints: tuple[str, ...] = JOINTS
 
 
-YLABELS = {"iterations": "iterations per episode (control ticks)",
+YLABELS = {"iterations": "iterations per episode",
            "time_sim": "simulated time per episode (ms)",
            "time_wall": "wall-clock time per episode (ms)\n(this machine: simulate, render, learn)",
            "total_reward": "total reward per episode", "mean_random": "mean random value per episode"}
@@ -163,7 +163,7 @@ def caps(eps: Episodes, spec: FigureSpec, time: str = "sim"):
 
 
 def _cap_label(cap: dict, key: str) -> str:
-    return f"{cap['joint']} cap: {cap['value']:g} {'ticks' if key == 'iterations' else 'ms'} ({cap['reason']})"
+    return f"{cap['joint']} cap: {cap['value']:g} {'iterations' if key == 'iterations' else 'ms'} ({cap['reason']})"
 
 
 def _panel(ax, part, colour: dict, cap_rows, key: str) -> None:

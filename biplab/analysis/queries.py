@@ -26,8 +26,8 @@ _RUN_POS = "(SELECT r.started_at FROM runs r WHERE r.run_id = v.run_id), run_id"
 # learning before execution, hip, knee, ankle (the paper's order).
 VIEWS: dict[str, tuple[str, str]] = {
     "run_tick": (
-        "per run, the control tick in seconds, read off the steps' simulated times (the median step from one tick "
-        "of an episode to its next, rounded to the microsecond)",
+        "per run, the typical iteration in seconds, read off the steps' simulated times (the median step from one "
+        "iteration of an episode to its next, rounded to the microsecond; before schema 4 one control tick)",
         """SELECT run_id, round(median(d), 6) AS tick_s FROM (
                SELECT run_id, sim_time_s - lag(sim_time_s) OVER (
                    PARTITION BY run_id, phase, n_strides, stride, leg, joint ORDER BY iteration) AS d FROM steps)
@@ -35,10 +35,11 @@ VIEWS: dict[str, tuple[str, str]] = {
     "episode_index": (
         "episodes with `episode`, the joint's 1-based episode number in its session and phase in time order (by "
         "the episode's first tick, `start_step`; an episode of 0 ticks, cut by a fall before its window opened, "
-        "after the others of its stride), and `sim_duration_s`, its simulated time (iterations x the run's tick)",
+        "after the others of its stride), and `sim_duration_s`, its simulated time (from its opening to its end; "
+        "rows recorded before schema 4, one tick an iteration: iterations x the run's tick)",
         f"""SELECT v.*, row_number() OVER (PARTITION BY run_id, phase, n_strides, joint
                                            ORDER BY stride, start_step NULLS LAST, leg) AS episode
-           FROM (SELECT e.*, s.start_step, e.iterations * t.tick_s AS sim_duration_s
+           FROM (SELECT e.*, s.start_step, coalesce(e.sim_time_s - e.sim_start_s, e.iterations * t.tick_s) AS sim_duration_s
                  FROM episodes e
                  LEFT JOIN (SELECT run_id, phase, n_strides, stride, leg, joint, min(step) AS start_step
                             FROM steps GROUP BY ALL) s USING (run_id, phase, n_strides, stride, leg, joint)

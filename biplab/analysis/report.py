@@ -96,8 +96,8 @@ def _config_value(runs_config: list[dict], name: str):
     return values.pop() if len(values) == 1 else None
 
 
-def _ticks(n: int) -> str:
-    return f"{n} tick" + ("" if n == 1 else "s")
+def _iterations(n: int) -> str:
+    return f"{n} iteration" + ("" if n == 1 else "s")
 
 
 def departures(con, runs) -> dict[tuple[str, str], list[str]]:
@@ -109,7 +109,9 @@ def departures(con, runs) -> dict[tuple[str, str], list[str]]:
     from biplab.analysis.figures import FIGURES, _where, caps, episodes
 
     configs = [json.loads(c) for (c,) in con.execute(f"SELECT config FROM runs WHERE {in_runs(runs)}").fetchall()]
-    tol, step = _config_value(configs, "goal_tolerance_deg"), _config_value(configs, "max_step_deg")
+    # an action steps the joint's target by up to action_deg (runs before it existed: max_step_deg a tick)
+    tol = _config_value(configs, "goal_tolerance_deg")
+    step = _config_value(configs, "action_deg") or _config_value(configs, "max_step_deg")
     out: dict = {}
     eps = episodes(con, runs)
     for phase in PHASES:
@@ -131,10 +133,10 @@ def _max_sentence(hi: int, paper: tuple[int, int], mine: list[dict]) -> list[str
     values = sorted({int(c["value"]) for c in mine})
     if mine and max(values) == hi:
         return [f"the maximum, {hi}, is a cap, not learning: {sum(c['episodes'] for c in mine)} episodes ended at "
-                f"{'/'.join(map(str, values))} ticks neither at their goal nor by a fall ({mine[0]['reason']}), "
+                f"{'/'.join(map(str, values))} iterations neither at their goal nor by a fall ({mine[0]['reason']}), "
                 f"against the paper's {paper_max}"]
     if hi > paper_max or hi < paper_min:
-        return [f"the longest episode took {hi} ticks against the paper's {paper_max}"]
+        return [f"the longest episode took {hi} iterations against the paper's {paper_max}"]
     return []
 
 
@@ -147,15 +149,15 @@ def _min_sentence(con, where: str, lo: int, paper_min: int, tol, step) -> str:
         f"FROM episode_index WHERE {where}").fetchall()[0]
     parts = []
     if zero_fell:
-        parts.append(f"{zero_fell} episode(s) of 0 ticks, cut by a fall before the joint's turn came (the episode "
+        parts.append(f"{zero_fell} episode(s) of 0 iterations, cut by a fall before the joint's turn came (the episode "
                      "never opened)")
     if zero_goal:
-        parts.append(f"{zero_goal} episode(s) of 0 ticks that began at their goal"
+        parts.append(f"{zero_goal} episode(s) of 0 iterations that began at their goal"
                      + (f" (within {tol:g} deg)" if tol is not None else ""))
     if short:
         fewest = max(1, math.ceil((dist - (tol or 0)) / step)) if step and dist is not None else None
-        reach = f", reachable in {_ticks(fewest)} of up to {step:g} deg" if fewest else ""
-        span = _ticks(1) if paper_min == 2 else f"1-{paper_min - 1} ticks"
+        reach = f", reachable in {_iterations(fewest)} of up to {step:g} deg" if fewest else ""
+        span = _iterations(1) if paper_min == 2 else f"1-{paper_min - 1} iterations"
         parts.append(f"{short} episode(s) that reached a goal a median {dist:.1f} deg away in {span}{reach} (the "
                      "paper's joints move 20-45 deg)")
     return f"the minimum, {lo}, is below the paper's {paper_min}: " + "; ".join(parts)
@@ -175,8 +177,9 @@ def markdown(con, runs, files: list[str]) -> str:
               for r in runs.itertuples()]
     lines += ["", "## Iterations per joint episode: the paper beside this run", "",
               "Paper, section 3: learning at most 51 and at least 21 iterations per joint; execution at most 18 "
-              f"and at least 2. One iteration here is one control tick of {tick} (read off the steps' simulated "
-              "times); the paper does not give its tick. Simulated seconds are iterations x tick.", "",
+              f"and at least 2. One iteration is, as in the paper, an action and the joint's move to its next stable "
+              f"state, a few 10 ms control ticks (the median iteration: {tick} of simulated time, view `run_tick`; "
+              "runs recorded before schema 4: one tick). Simulated seconds are the episodes' own.", "",
               "| strides | joint | phase | paper max | this max | paper min | this min | this median | episodes "
               "| sim s | wall s |", "| ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in cmp.itertuples():

@@ -1,11 +1,11 @@
-"""The fewest iterations the rate limit really allows: replay sessions with a policy that always takes the largest
-increment toward the goal, and compare with the learnt execution.
+"""The fewest iterations the actions really allow: replay sessions with a policy whose every action lands the
+joint nearest its goal, and compare with the learnt execution.
 
 ``python -m biplab.experiment.bench_minimum [--strides N] [--seed S]`` runs one session of N strides twice with the
 default config: once as the experiment does (learn, then execute from the lookup table), once with every agent's
-choice replaced by the largest increment toward its goal (the "oracle"). It prints, per joint, the execution
-median, the oracle median and their ratio. The oracle is the honest floor: the servos do not move the whole
-increment in one 10 ms tick, so ceil(|goal - start| / max_step) is not reachable.
+choice replaced by the action that lands its joint nearest its goal (the "oracle"). It prints, per joint, the
+execution median, the oracle median and their ratio. The oracle is the honest floor: the servos do not land the
+joint exactly on its target, so ceil(|goal - start| / action_deg) is not always reached.
 """
 
 from __future__ import annotations

@@ -69,6 +69,7 @@ class _Episode:
     iteration_ticks: int = 0  # ticks into the iteration under way
     ticks: int = 0  # ticks since the episode opened (the stuck rule's clock)
     envelope: tuple = (-math.inf, math.inf)  # the targets an action may set (deg): around start and goal
+    sim0: float = math.nan  # simulated time when the episode opened
     stuck_moves: int = 0  # ticks the stuck rule moved the joint on after the limit (the agent's episode over)
     closed: bool = False  # its row has been written (a reached episode stays open, held, until the step ends)
 
@@ -226,7 +227,7 @@ class Session:
         back, past = self.config.explore_margin_deg, self.config.overshoot_margin_deg  # beyond start, beyond goal
         low, high = (start - back, goal + past) if start <= goal else (goal - past, start + back)
         st.open_eps[joint] = _Episode(leg, joint, idx, goal, start, time.perf_counter(), command=start,
-                                      envelope=(max(lo, low), min(hi, high)))
+                                      envelope=(max(lo, low), min(hi, high)), sim0=float(self.physics.data.time))
 
     def _act(self, st: "_Stride", ref: np.ndarray) -> tuple[np.ndarray | None, dict]:
         """Each open episode's joint moves toward its iteration's target: between iterations its agent chooses
@@ -405,7 +406,8 @@ class Session:
             key = dict(phase=phase, n_strides=self.n_strides, stride=stride, leg=ep.leg, joint=joint)
             episodes_rows.append(dict(key, iterations=summary.iterations, total_reward=summary.total_reward,
                                       mean_random=summary.mean_random, duration_s=time.perf_counter() - ep.wall0,
-                                      sim_time_s=float(self.physics.data.time), start_deg=ep.start,
+                                      sim_time_s=float(self.physics.data.time), sim_start_s=ep.sim0,
+                                      start_deg=ep.start,
                                       goal_deg=ep.goal, reached_goal=summary.reached_goal or ep.held is not None,
                                       lookup_misses=summary.lookup_misses, fell=fell,
                                       end_reason="fall" if fell else "stuck" if summary.stuck_moves + ep.stuck_moves
@@ -423,7 +425,7 @@ class Session:
         agent = self.agents[(leg, joint)]
         angle = float(self.physics.joint_angle_array()[self.joints.index(f"{leg}_{body.RL_DOF[joint]}")])
         agent.begin_episode(0.0, 0.0, phase)
-        ep = _Episode(leg, joint, 0, angle, angle, time.perf_counter())
+        ep = _Episode(leg, joint, 0, angle, angle, time.perf_counter(), sim0=float(self.physics.data.time))
         self._close({joint: ep}, phase, stride, episodes_rows, q_rows, fell=True)
         episodes_rows[-1]["reached_goal"] = False  # the episode never opened
 

@@ -182,20 +182,23 @@ EPISODES = Table(
         _c("stuck_moves", "INTEGER", "", "ticks the stuck rule moved the joint on (past the limit: after the "
            "agent's iterations; a lookup-table cycle: among them); NULL in rows upgraded from version 3 or older",
            nullable=True, minimum=0),
+        _c("sim_start_s", "DOUBLE", "s", "simulated time when the episode opened; NULL in rows upgraded from "
+           "version 3 or older (their episodes took one tick an iteration)", nullable=True),
     ),
     primary_key=tuple(c.name for c in _EPISODE_KEY),
 )
 
 STEPS = Table(
     "steps",
-    "one row per control tick of a joint episode",
+    "one row per iteration of a joint episode (an action, then the joint's move to its next stable state; "
+    "before schema 4 an iteration was one control tick)",
     _EPISODE_KEY
     + (
-        _c("iteration", "INTEGER", "ticks", "tick within the episode, 0-based", minimum=0),
+        _c("iteration", "INTEGER", "", "iteration within the episode, 0-based", minimum=0),
         _STEP,
-        _c("sim_time_s", "DOUBLE", "s", "simulated time at the tick"),
+        _c("sim_time_s", "DOUBLE", "s", "simulated time at the tick the iteration ended"),
         _c("state", "INTEGER", "", "discretised joint-angle state before the action", minimum=0),
-        _c("action", "INTEGER", "", "action index (increment of the joint reference)", minimum=0),
+        _c("action", "INTEGER", "", "action index (a step of the joint's target)", minimum=0),
         _c("next_state", "INTEGER", "", "state reached after the action", minimum=0),
         _c("angle_deg", "DOUBLE", "deg", "joint angle reached"),
         _c("goal_deg", "DOUBLE", "deg", "goal joint angle"),
@@ -203,7 +206,7 @@ STEPS = Table(
         _c("random_value", "DOUBLE", "", "the exploration random draw in [0, 1); NULL when none was drawn",
            nullable=True),
         _c("explored", "BOOLEAN", "", "the action was exploratory rather than greedy/lookup"),
-        _c("q_value", "DOUBLE", "", "Q(state, action) after this tick's update"),
+        _c("q_value", "DOUBLE", "", "Q(state, action) after this iteration's update"),
         _c("zmp_x", "DOUBLE", "m", "zero-moment point x (world); NULL without foot contact", nullable=True),
         _c("zmp_y", "DOUBLE", "m", "zero-moment point y (world); NULL without foot contact", nullable=True),
         _c("zmp_inside", "BOOLEAN", "", "ZMP inside the support polygon; NULL without foot contact",
@@ -319,7 +322,8 @@ UPGRADES = {
     2: [EVENTS.ddl()],  # the changes of the world
     3: ["ALTER TABLE episodes ADD COLUMN end_reason VARCHAR",
         "UPDATE episodes SET end_reason = CASE WHEN fell THEN 'fall' WHEN reached_goal THEN 'goal' ELSE 'window' END",
-        "ALTER TABLE episodes ADD COLUMN stuck_moves INTEGER"],
+        "ALTER TABLE episodes ADD COLUMN stuck_moves INTEGER",
+        "ALTER TABLE episodes ADD COLUMN sim_start_s DOUBLE"],
 }
 
 

@@ -43,7 +43,8 @@ def synthetic_episode(run_id: str, *, phase: str = "learn", n_strides: int = 1, 
     q_values = rep(n_states * n_actions) | {"state": s, "action": a, "q": rng.normal(size=s.size)}
     episodes = key | {
         "iterations": [n_steps], "total_reward": [float(reward.sum())], "mean_random": [float(rand.mean())],
-        "duration_s": [0.05], "sim_time_s": [(step0 + n_steps) * 0.01], "start_deg": [0.0], "goal_deg": [10.0],
+        "duration_s": [0.05], "sim_time_s": [(step0 + n_steps) * 0.01], "sim_start_s": [step0 * 0.01],
+        "start_deg": [0.0], "goal_deg": [10.0],
         "reached_goal": [True], "lookup_misses": [0], "fell": [False], "end_reason": ["goal"], "stuck_moves": [0],
     }
     gait = detections = None
