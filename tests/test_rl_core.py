@@ -115,6 +115,9 @@ def test_toward_goal_action_takes_the_largest_step():
     assert toward_goal_action(inc, 15.0, 0.0) == 3  # +5
     assert toward_goal_action(inc, -5.0, 0.0) == 0  # -5
     assert toward_goal_action(inc, 0.0, 0.0) == 3  # at the goal: upward
+    assert toward_goal_action(inc, 3.0, 0.0) == 2  # +2.5 lands 0.5 short, +5 2 past
+    assert toward_goal_action(inc, 3.75, 0.0) == 3  # a tie (1.25 either way): the larger step
+    assert toward_goal_action(inc, -1.0, 0.0) == 1  # -2.5 overshoots by 1.5, +2.5 would miss by 3.5
 
 
 def test_greedy_ties():

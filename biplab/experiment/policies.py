@@ -19,15 +19,9 @@ import dataclasses
 import numpy as np
 
 from biplab.rl import JointAgent
+from biplab.rl.core import toward_goal_action
 
 POLICIES = ("agent", "pattern", "random", "oracle")
-
-
-def nearest_goal_action(increments: np.ndarray, goal_deg: float, current_deg: float) -> int:
-    """Index of the increment that lands ``current_deg`` nearest ``goal_deg`` (the larger step on a tie)."""
-    miss = np.abs(current_deg + increments - goal_deg)
-    best = np.flatnonzero(miss <= miss.min() + 1e-9)
-    return int(best[np.argmax(np.abs(increments[best]))])
 
 
 class OracleAgent(JointAgent):
@@ -39,7 +33,7 @@ class OracleAgent(JointAgent):
 
     def act(self, current_deg: float):
         decision = super().act(current_deg)
-        action = nearest_goal_action(self.increments, self.goal_deg, current_deg)
+        action = toward_goal_action(self.increments, self.goal_deg, current_deg)
         return dataclasses.replace(decision, action=action, increment_deg=float(self.increments[action]),
                                    random_value=float("nan"), explored=False, source="forced")
 

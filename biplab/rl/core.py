@@ -130,8 +130,14 @@ def greedy_action(q_row: np.ndarray, tie_break: str, rng: np.random.Generator) -
 
 
 def toward_goal_action(increments: np.ndarray, goal_deg: float, current_deg: float) -> int:
-    """Index of the largest increment toward the goal (upward when already at it)."""
-    return int(np.argmin(increments)) if goal_deg < current_deg else int(np.argmax(increments))
+    """Index of the increment that lands ``current_deg`` nearest ``goal_deg``: the largest toward the goal when it
+    is further than every increment, never one that overshoots by more than it would fall short (the larger step
+    on a tie; upward when already at the goal)."""
+    if goal_deg == current_deg:
+        return int(np.argmax(increments))
+    miss = np.abs(current_deg + increments - goal_deg)
+    best = np.flatnonzero(miss <= miss.min() + 1e-9)
+    return int(best[np.argmax(np.abs(increments[best]))])
 
 
 def minimum_iterations(start_deg: float, goal_deg: float, max_step_deg: float, tolerance_deg: float = 0.0) -> int:
