@@ -4,9 +4,9 @@
 with each policy moving the swing leg's hip, knee and ankle pitch and prints one object keyed by policy:
 
 - ``pattern``: no agents; the pattern generator's reference, touch-down on its schedule;
-- ``random``: uniform increments (touch-down waits for them, up to the stuck rule);
+- ``random``: a uniformly drawn action every iteration (touch-down waits for them, up to the stuck rule);
 - ``learnt``: the experiment itself, N learning strides and then N execution strides; the execution is reported;
-- ``oracle``: the largest increment toward the goal on every tick.
+- ``oracle``: every iteration, the action that lands the joint nearest its goal.
 
 ``--algorithm NAME`` runs the learnt policy with another algorithm (e.g. q_learning beside the default paper_decay).
 Each entry has ``falls_per_stride``, ``zmp_inside_ratio`` (mean over strides of the share of ticks whose

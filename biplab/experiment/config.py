@@ -47,7 +47,7 @@ class ExperimentConfig:
     max_step_deg: float = 2.0
     action_deg: float = 9.0
     increments_per_side: int = 3
-    settle_deg: float = 1.0
+    settle_deg: float = 0.5
     iteration_max_s: float = 0.5
     # No action sets a target further than this outside the span from the episode's start to its goal (the joint's
     # range bounds it too): exploration stays within the swing, where the stance foot can hold the body.
