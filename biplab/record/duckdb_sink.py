@@ -22,8 +22,11 @@ from biplab.record.sinks import BaseSink, DuplicateRowsError, RecordError, RunEx
 STORAGE_CONFIG = {"storage_compatibility_version": "v1.5.0"}
 # The writer streams: DuckDB keeps uncheckpointed rows and cached blocks in memory, which with its defaults (a 16 MB
 # WAL before each checkpoint, 80 % of RAM for the buffer pool) grows the writer by about 0.3 MB a stride. A small
-# WAL and buffer pool keep the peak flat over a run's length (python -m biplab.bench, peak_rss_100_over_25).
-WRITER_SETTINGS = ("SET checkpoint_threshold = '4MB'", "SET memory_limit = '64MB'")
+# WAL and buffer pool keep the peak flat over a run's length (python -m biplab.bench, peak_rss_100_over_25). The
+# pool must still hold what a checkpoint of the checkpoints table pins: with the quasi-static gait's 180-260 KB
+# session checkpoints, a default run's writer needs about 64 MB (measured flat at 60-64 MB over 200 replacements on
+# a finished run's file), and at a 64 MB limit the 433rd stride's commit failed with DuckDB's "failed to pin block".
+WRITER_SETTINGS = ("SET checkpoint_threshold = '4MB'", "SET memory_limit = '256MB'")
 # Bytes 8..12 of every DuckDB database file.
 _MAGIC = b"DUCK"
 
