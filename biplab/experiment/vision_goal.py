@@ -40,7 +40,8 @@ def camera_roll_deg(camera) -> float:
 class VisionGoal:
     """Callable ``(physics, walker) -> goal xy or None`` for ``biplab.sim.walk.run``."""
 
-    CHECKPOINT_SKIP = ("last_image", "last_camera")  # the latest frame: only recorders look at it
+    # The latest frame (only recorders look at it) and the median of ``_recent`` (recomputed when it changes).
+    CHECKPOINT_SKIP = ("last_image", "last_camera", "_median")
 
     def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  memory: int = 3, give_up_s: float = 3.0, max_roll_deg: float | None = None) -> None:
@@ -53,6 +54,7 @@ class VisionGoal:
         self._standing_since: float | None = None
         self.width, self.height = width, height
         self._recent: collections.deque = collections.deque(maxlen=memory)
+        self._median: np.ndarray | None = None  # np.median of _recent; None after any change to it
         self._next_frame_s = 0.0
         self.frames = 0
         self.detections: list = []  # (sim time, Detection) of the target, for inspection
@@ -64,6 +66,7 @@ class VisionGoal:
     def reset(self) -> None:
         """Forget the target's position (it has been moved)."""
         self._recent.clear()
+        self._median = None
         self._next_frame_s = 0.0
         self._standing_since = None
 
@@ -76,6 +79,7 @@ class VisionGoal:
             self._standing_since = now if self._standing_since is None else self._standing_since
             if now - self._standing_since > self.give_up_s:  # nothing was reached here: a wrong estimate
                 self._recent.clear()
+                self._median = None
                 self._standing_since = None
         else:
             self._standing_since = None
@@ -91,12 +95,15 @@ class VisionGoal:
             seen = [d for d in self.last_frame if d.label == label]
             if seen and (not self._recent or self.max_roll_deg is None or camera_roll_deg(cam) <= self.max_roll_deg):
                 self._recent.append(seen[0].position_world[:2])
+                self._median = None
                 self.detections.append((now, seen[0]))
         if not self._recent:
             walker.search = True
             return None
         walker.search = False
-        return np.median(np.array(self._recent), axis=0)
+        if self._median is None:  # the estimate changes only with _recent (at most once a frame)
+            self._median = np.median(np.array(self._recent), axis=0)
+        return self._median.copy()
 
     def obstacles(self, physics, walker) -> list:
         """Return where the objects other than the target were last seen (xy): ``walk.run``'s ``obstacles_fn``."""

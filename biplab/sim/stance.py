@@ -44,17 +44,20 @@ class SagCompensation:
         m, d = self._model, self._data
         d.qpos[:] = qpos
         d.qvel[:] = 0.0
-        mj.mj_forward(m, d)
-        bias = d.qfrc_bias.copy()
+        # Only the stages the bias force and the sole Jacobians read (mj_forward's own calls, in its order):
+        # positions, the CoM-frame inertias and dofs, their velocities (zero), then RNE without acceleration,
+        # which is how mj_forward fills qfrc_bias. Collisions, constraints and actuation are not needed here.
+        mj.mj_kinematics(m, d)
+        mj.mj_comPos(m, d)
+        mj.mj_comVel(m, d)
+        bias = np.empty(m.nv)
+        mj.mj_rne(m, d, 0, bias)
         legs = [leg for leg in body.LEGS if share.get(leg, 0.0) > 1e-6]
         if not legs:
             return np.zeros(len(self.dof))
-        jac = []
-        for leg in legs:
-            jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-            mj.mj_jacSite(m, d, jp, jr, self.sole[leg])
-            jac.append(np.vstack([jp, jr]))
-        J = np.vstack(jac)
+        J = np.empty((6 * len(legs), m.nv))  # each leg's translational then rotational rows
+        for i, leg in enumerate(legs):
+            mj.mj_jacSite(m, d, J[6 * i:6 * i + 3], J[6 * i + 3:6 * i + 6], self.sole[leg])
         A = J[:, :6].T  # the floating base's rows: bias_base = A @ F
         w = np.concatenate([np.full(6, max(share[leg], 1e-3)) for leg in legs])  # weighted least norm
         F = (w[:, None] * A.T) @ np.linalg.solve(A @ (w[:, None] * A.T), bias[:6])
@@ -87,7 +90,7 @@ class StanceBalance:
         cols = []
         for dof in ("ankle_pitch", "ankle_roll"):
             jid = model.joint(f"{leg}_{dof}").id
-            cols.append(-np.cross(data.xaxis[jid], com - data.xanchor[jid])[:2])  # CoM motion per radian
+            cols.append(_neg_cross_xy(data.xaxis[jid], com - data.xanchor[jid]))  # CoM motion per radian
         step = np.linalg.lstsq(np.column_stack(cols), err, rcond=None)[0]
         self.correction = np.clip(self.correction + np.degrees(step) * dt / self.time_constant_s,
                                   -self.limit_deg, self.limit_deg)
@@ -98,6 +101,13 @@ class StanceBalance:
         self.correction = self.correction * np.exp(-dt / time_constant_s)
         self.correction[np.abs(self.correction) < 0.01] = 0.0
         return self.correction
+
+
+def _neg_cross_xy(a: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """-(a x r)[:2] for 3-vectors, with np.cross's products and differences (the same doubles), on plain floats:
+    numpy's per-call overhead dominates on arrays this small, and this runs every control tick."""
+    (a0, a1, a2), (r0, r1, r2) = a.tolist(), r.tolist()
+    return np.array([-(a1 * r2 - a2 * r1), -(a2 * r0 - a0 * r2)])
 
 
 @dataclasses.dataclass
@@ -120,7 +130,8 @@ class SoleLeveller:
         model, data = physics.model.ptr, physics.data.ptr
         y = data.xmat[model.body(f"{leg}_foot").id].reshape(3, 3)[:, 1]
         jid = model.joint(f"{leg}_ankle_roll").id
-        rate = float(np.cross(data.xaxis[jid], y)[2])
+        a = data.xaxis[jid].tolist()
+        rate = a[0] * float(y[1]) - a[1] * float(y[0])  # (a x y)_z, as np.cross computes it
         if abs(rate) < 0.2:
             return self.correction
         step = -math.degrees(math.asin(max(-1.0, min(1.0, y[2])))) / rate

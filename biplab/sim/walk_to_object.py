@@ -191,6 +191,8 @@ class Physics(mujoco.Physics):
         self._options = self._raw_model.opt  # a view of the model's options (read live: they may be changed)
         self._forces_at = None  # the instant (time, qpos) the contact forces were last solved for
         self._scratch = None  # a data copy the contact forces are solved in
+        self._contacts_at = None  # the instant foot_contacts was last read at, and what it read
+        self._contacts: list = []
 
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` physics steps with the MuJoCo calls of dm_control's ``Physics.step``.
@@ -319,7 +321,18 @@ class Physics(mujoco.Physics):
         return self._scratch
 
     def foot_contacts(self) -> list[tuple[str, np.ndarray, float]]:
-        """Return (leg, world point, normal force N) for every foot-floor contact."""
+        """Return (leg, world point, normal force N) for every foot-floor contact.
+
+        Read once per simulated instant (the key of ``_contact_data``): the walker and the experiment loop ask
+        several times a tick, and nothing they read changes within the instant."""
+        data = self._raw
+        instant = (data.time, data.qpos.tobytes())
+        if self._contacts_at != instant:
+            self._contacts = self._read_foot_contacts()
+            self._contacts_at = instant
+        return [(leg, pos.copy(), force) for leg, pos, force in self._contacts]
+
+    def _read_foot_contacts(self) -> list[tuple[str, np.ndarray, float]]:
         data = self._raw
         ncon = data.ncon
         if ncon == 0:
