@@ -3,7 +3,7 @@
 import mujoco
 import numpy as np
 
-from biplab.sim import body, load, stance, walk_to_object
+from biplab.sim import body, camera, load, stance, walk_to_object
 
 
 def _walked(ticks=150):
@@ -67,3 +67,24 @@ def test_foot_contacts_read_once_an_instant_are_a_fresh_physics_reads():
     physics.step(10)  # a new instant: read again
     after = physics.foot_contacts()
     assert [f for _, _, f in after] != [f for _, _, f in before]
+
+
+def test_a_kept_camera_renders_physics_renders_pixels_and_follows_a_reloaded_model():
+    env = load(seed=2, variant="12dof")
+    env.reset()
+    physics = env.physics
+    assert physics.model.ptr is physics.model.ptr  # what the kept camera's identity check relies on
+    frames = []
+    for _ in range(3):
+        env.step(physics.joint_angle_array() + 5.0)
+        image, _ = camera.render(physics, 64, 48)
+        fresh = physics.render(48, 64, camera_id=camera.CAMERA_NAME, render_flag_overrides=camera.FAST_FLAGS)
+        assert np.array_equal(image, fresh)
+        frames.append(image)
+    assert not np.array_equal(frames[0], frames[-1])  # each frame its own array, the robot moved between them
+    seg, _ = camera.render(physics, 64, 48, segmentation=True)
+    assert np.array_equal(seg, physics.render(48, 64, camera_id=camera.CAMERA_NAME, segmentation=True))
+    physics.reload_from_xml_string(walk_to_object.get_model_and_assets("10dof")[0])
+    image, _ = camera.render(physics, 64, 48)
+    assert np.array_equal(image, physics.render(48, 64, camera_id=camera.CAMERA_NAME,
+                                                render_flag_overrides=camera.FAST_FLAGS))

@@ -2,19 +2,25 @@
 
 ``render`` returns the RGB image and a plain ``CameraModel`` (pinhole intrinsics plus the camera's world pose at
 render time), so that vision needs no access to the simulator. Rendering runs on the CPU (EGL on Mesa llvmpipe),
-so shadows and reflections are off by default: they cost 3-4x and vision does not need them.
+so shadows and reflections are off by default: they cost 3-4x and vision does not need them. Each physics keeps its
+``dm_control.mujoco.Camera`` (a scene and buffers) from one frame to the next, as ``physics.render`` would build
+afresh each frame: the same calls, the same pixels, a quarter less CPU a frame.
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 
 import numpy as np
+from dm_control.mujoco import engine
 
 CAMERA_NAME = "torso_camera"
 MIN_RESOLUTION = 16  # px
 FAST_FLAGS = {"shadow": False, "reflection": False}
+KEPT_CAMERAS = 4  # the cameras kept (the latest used): a session renders one, vision_eval two
+_cameras: collections.OrderedDict = collections.OrderedDict()  # key -> (physics, model, engine.Camera)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,9 +82,25 @@ def render(physics, width: int = 320, height: int = 240, camera: str = CAMERA_NA
     """
     check_resolution(width, height)
     model = camera_model(physics, width, height, camera)
+    renderer = _camera(physics, width, height, camera, segmentation)
     if segmentation:
-        image = physics.render(height, width, camera_id=camera, segmentation=True)
+        image = renderer.render(segmentation=True)
     else:
-        image = physics.render(height, width, camera_id=camera,
-                               render_flag_overrides=FAST_FLAGS if fast else None)
-    return image, model
+        image = renderer.render(render_flag_overrides=dict(FAST_FLAGS) if fast else None)
+    return image.copy(), model  # a view of the camera's buffer, which the next frame overwrites
+
+
+def _camera(physics, width: int, height: int, camera: str, segmentation: bool) -> engine.Camera:
+    """The kept ``engine.Camera`` of ``physics`` for this view (a new one for a new physics or a reloaded model).
+
+    Entries hold their physics and model, so an identity check (not an id that a freed object's successor could
+    reuse) tells whether an entry is this physics' with its present model."""
+    key = (id(physics), camera, width, height, segmentation)
+    entry = _cameras.get(key)
+    if entry is None or entry[0] is not physics or entry[1] is not physics.model.ptr:
+        entry = (physics, physics.model.ptr, engine.Camera(physics, height, width, camera_id=camera))
+        _cameras[key] = entry
+        while len(_cameras) > KEPT_CAMERAS:
+            _cameras.popitem(last=False)
+    _cameras.move_to_end(key)
+    return entry[2]
