@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import weakref
 
 import mujoco as mj
 import numpy as np
@@ -84,13 +85,12 @@ class StanceBalance:
 
     def update(self, physics, leg: str, target_xy: np.ndarray, dt: float) -> np.ndarray:
         """Integrate this tick's correction from the measured CoM's error to ``target_xy``; return it (deg)."""
-        model, data = physics.model.ptr, physics.data.ptr
+        data = physics.data.ptr
+        ids = _ids(physics.model.ptr)
         com = physics.center_of_mass()
         err = np.asarray(target_xy, dtype=float) - com[:2] - self.lead_s * physics.center_of_mass_velocity()[:2]
-        cols = []
-        for dof in ("ankle_pitch", "ankle_roll"):
-            jid = model.joint(f"{leg}_{dof}").id
-            cols.append(_neg_cross_xy(data.xaxis[jid], com - data.xanchor[jid]))  # CoM motion per radian
+        cols = [_neg_cross_xy(data.xaxis[jid], com - data.xanchor[jid])  # CoM motion per radian
+                for jid in (ids[f"{leg}_ankle_pitch"], ids[f"{leg}_ankle_roll"])]
         step = np.linalg.lstsq(np.column_stack(cols), err, rcond=None)[0]
         self.correction = np.clip(self.correction + np.degrees(step) * dt / self.time_constant_s,
                                   -self.limit_deg, self.limit_deg)
@@ -101,6 +101,24 @@ class StanceBalance:
         self.correction = self.correction * np.exp(-dt / time_constant_s)
         self.correction[np.abs(self.correction) < 0.01] = 0.0
         return self.correction
+
+
+_model_ids: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> name -> id
+
+
+def _ids(model: mj.MjModel) -> dict:
+    """The ids of the ankle joints (``LEG_ankle_pitch``, ``LEG_ankle_roll``) and feet (``LEG_foot``) of ``model``,
+    looked up once per model (the controllers ask every tick)."""
+    ids = _model_ids.get(model)
+    if ids is None:
+        ids = {}
+        for leg in body.LEGS:
+            ids[f"{leg}_foot"] = model.body(f"{leg}_foot").id
+            for dof in ("ankle_pitch", "ankle_roll"):
+                if mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, f"{leg}_{dof}") >= 0:
+                    ids[f"{leg}_{dof}"] = model.joint(f"{leg}_{dof}").id
+        _model_ids[model] = ids
+    return ids
 
 
 def _neg_cross_xy(a: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -127,10 +145,10 @@ class SoleLeveller:
 
     def update(self, physics, leg: str, dt: float) -> float:
         """Integrate this tick's correction from the measured sole roll of ``leg``; return it (deg)."""
-        model, data = physics.model.ptr, physics.data.ptr
-        y = data.xmat[model.body(f"{leg}_foot").id].reshape(3, 3)[:, 1]
-        jid = model.joint(f"{leg}_ankle_roll").id
-        a = data.xaxis[jid].tolist()
+        data = physics.data.ptr
+        ids = _ids(physics.model.ptr)
+        y = data.xmat[ids[f"{leg}_foot"]].reshape(3, 3)[:, 1]
+        a = data.xaxis[ids[f"{leg}_ankle_roll"]].tolist()
         rate = a[0] * float(y[1]) - a[1] * float(y[0])  # (a x y)_z, as np.cross computes it
         if abs(rate) < 0.2:
             return self.correction
@@ -189,10 +207,7 @@ def planned_share(com_xy: np.ndarray, sole_left: np.ndarray, sole_right: np.ndar
 
 def contact_loads(physics) -> dict:
     """Each foot's summed normal contact force with the floor (N), from the simulator's contacts."""
-    loads = {leg: 0.0 for leg in body.LEGS}
-    for leg, _, force in physics.foot_contacts():
-        loads[leg] += force
-    return loads
+    return physics.foot_loads()
 
 
 def load_share(loads: dict) -> dict:

@@ -325,12 +325,23 @@ class Physics(mujoco.Physics):
 
         Read once per simulated instant (the key of ``_contact_data``): the walker and the experiment loop ask
         several times a tick, and nothing they read changes within the instant."""
+        return [(leg, pos.copy(), force) for leg, pos, force in self._foot_contacts_now()]
+
+    def _foot_contacts_now(self) -> list[tuple[str, np.ndarray, float]]:
+        """``foot_contacts`` of this instant, read at most once (its arrays are the cache's: not for callers)."""
         data = self._raw
         instant = (data.time, data.qpos.tobytes())
         if self._contacts_at != instant:
             self._contacts = self._read_foot_contacts()
             self._contacts_at = instant
-        return [(leg, pos.copy(), force) for leg, pos, force in self._contacts]
+        return self._contacts
+
+    def foot_loads(self) -> dict[str, float]:
+        """Return each foot's summed normal contact force with the floor (N), in ``body.LEGS`` order."""
+        loads = {leg: 0.0 for leg in body.LEGS}
+        for leg, _, force in self._foot_contacts_now():
+            loads[leg] += force
+        return loads
 
     def _read_foot_contacts(self) -> list[tuple[str, np.ndarray, float]]:
         data = self._raw
@@ -371,10 +382,10 @@ class Physics(mujoco.Physics):
 
     def support_polygon(self) -> np.ndarray:
         """Return the convex hull (K, 2) of the foot-floor contact points, counter-clockwise."""
-        contacts = [p[:2] for _, p, f in self.foot_contacts() if f > 0.0]
+        contacts = [(float(p[0]), float(p[1])) for _, p, f in self._foot_contacts_now() if f > 0.0]
         if not contacts:
             return np.zeros((0, 2))
-        return zmp.convex_hull(np.array(contacts))
+        return zmp.convex_hull_xy(contacts)
 
     def foot_poses(self) -> dict[str, tuple[np.ndarray, float]]:
         """Return each foot's ankle position (m) and yaw (rad)."""

@@ -36,7 +36,12 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     Andrew's monotone chain on plain tuples: contact sets have a handful of points, where numpy's per-call
     overhead would dominate (this runs every control tick).
     """
-    pts = sorted({(round(x, 9), round(y, 9)) for x, y in np.asarray(points, dtype=float).reshape(-1, 2).tolist()})
+    return convex_hull_xy(np.asarray(points, dtype=float).reshape(-1, 2).tolist())
+
+
+def convex_hull_xy(points) -> np.ndarray:
+    """``convex_hull`` of 2-D points given as (x, y) pairs of Python floats."""
+    pts = sorted({(round(x, 9), round(y, 9)) for x, y in points})
     if len(pts) <= 2:
         return np.array(pts, dtype=float).reshape(-1, 2)
 
