@@ -50,7 +50,7 @@ def test_the_hand_written_cross_product_is_numpys():
     rng = np.random.default_rng(1)
     for _ in range(200):
         a, r = rng.normal(size=3), rng.normal(size=3) * 10 ** rng.uniform(-3, 3)
-        assert np.array_equal(stance._neg_cross_xy(a, r), -np.cross(a, r)[:2])
+        assert np.array_equal(np.array(stance._neg_cross_xy(a, r)), -np.cross(a, r)[:2])
 
 
 def test_foot_contacts_read_once_an_instant_are_a_fresh_physics_reads():

@@ -60,8 +60,9 @@ class SagCompensation:
         for i, leg in enumerate(legs):
             mj.mj_jacSite(m, d, J[6 * i:6 * i + 3], J[6 * i + 3:6 * i + 6], self.sole[leg])
         A = J[:, :6].T  # the floating base's rows: bias_base = A @ F
-        w = np.concatenate([np.full(6, max(share[leg], 1e-3)) for leg in legs])  # weighted least norm
-        F = (w[:, None] * A.T) @ np.linalg.solve(A @ (w[:, None] * A.T), bias[:6])
+        w = np.repeat([max(share[leg], 1e-3) for leg in legs], 6)  # weighted least norm
+        wa = w[:, None] * A.T
+        F = wa @ np.linalg.solve(A @ wa, bias[:6])
         return bias[self.dof] - J[:, self.dof].T @ F
 
     def offsets_deg(self, physics, share: dict) -> np.ndarray:
@@ -91,7 +92,8 @@ class StanceBalance:
         err = np.asarray(target_xy, dtype=float) - com[:2] - self.lead_s * physics.center_of_mass_velocity()[:2]
         cols = [_neg_cross_xy(data.xaxis[jid], com - data.xanchor[jid])  # CoM motion per radian
                 for jid in (ids[f"{leg}_ankle_pitch"], ids[f"{leg}_ankle_roll"])]
-        step = np.linalg.lstsq(np.column_stack(cols), err, rcond=None)[0]
+        (p0, p1), (r0, r1) = cols
+        step = np.linalg.lstsq(np.array([[p0, r0], [p1, r1]]), err, rcond=None)[0]  # the columns side by side
         self.correction = np.clip(self.correction + np.degrees(step) * dt / self.time_constant_s,
                                   -self.limit_deg, self.limit_deg)
         return self.correction
@@ -121,11 +123,11 @@ def _ids(model: mj.MjModel) -> dict:
     return ids
 
 
-def _neg_cross_xy(a: np.ndarray, r: np.ndarray) -> np.ndarray:
+def _neg_cross_xy(a: np.ndarray, r: np.ndarray) -> tuple[float, float]:
     """-(a x r)[:2] for 3-vectors, with np.cross's products and differences (the same doubles), on plain floats:
     numpy's per-call overhead dominates on arrays this small, and this runs every control tick."""
     (a0, a1, a2), (r0, r1, r2) = a.tolist(), r.tolist()
-    return np.array([-(a1 * r2 - a2 * r1), -(a2 * r0 - a0 * r2)])
+    return -(a1 * r2 - a2 * r1), -(a2 * r0 - a0 * r2)
 
 
 @dataclasses.dataclass
