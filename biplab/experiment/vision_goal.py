@@ -101,7 +101,8 @@ class VisionGoal:
             walker.search = True
             return None
         walker.search = False
-        if self._median is None:  # the estimate changes only with _recent (at most once a frame)
+        if getattr(self, "_median", None) is None:  # the estimate changes only with _recent (at most once a frame;
+            # a checkpoint written before this cache existed restores no _median)
             self._median = np.median(np.array(self._recent), axis=0)
         return self._median.copy()
 
