@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import weakref
 
 import mujoco as mj
 import numpy as np
@@ -44,20 +45,24 @@ class SagCompensation:
         m, d = self._model, self._data
         d.qpos[:] = qpos
         d.qvel[:] = 0.0
-        mj.mj_forward(m, d)
-        bias = d.qfrc_bias.copy()
+        # Only the stages the bias force and the sole Jacobians read (mj_forward's own calls, in its order):
+        # positions, the CoM-frame inertias and dofs, their velocities (zero), then RNE without acceleration,
+        # which is how mj_forward fills qfrc_bias. Collisions, constraints and actuation are not needed here.
+        mj.mj_kinematics(m, d)
+        mj.mj_comPos(m, d)
+        mj.mj_comVel(m, d)
+        bias = np.empty(m.nv)
+        mj.mj_rne(m, d, 0, bias)
         legs = [leg for leg in body.LEGS if share.get(leg, 0.0) > 1e-6]
         if not legs:
             return np.zeros(len(self.dof))
-        jac = []
-        for leg in legs:
-            jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-            mj.mj_jacSite(m, d, jp, jr, self.sole[leg])
-            jac.append(np.vstack([jp, jr]))
-        J = np.vstack(jac)
+        J = np.empty((6 * len(legs), m.nv))  # each leg's translational then rotational rows
+        for i, leg in enumerate(legs):
+            mj.mj_jacSite(m, d, J[6 * i:6 * i + 3], J[6 * i + 3:6 * i + 6], self.sole[leg])
         A = J[:, :6].T  # the floating base's rows: bias_base = A @ F
-        w = np.concatenate([np.full(6, max(share[leg], 1e-3)) for leg in legs])  # weighted least norm
-        F = (w[:, None] * A.T) @ np.linalg.solve(A @ (w[:, None] * A.T), bias[:6])
+        w = np.repeat([max(share[leg], 1e-3) for leg in legs], 6)  # weighted least norm
+        wa = w[:, None] * A.T
+        F = wa @ np.linalg.solve(A @ wa, bias[:6])
         return bias[self.dof] - J[:, self.dof].T @ F
 
     def offsets_deg(self, physics, share: dict) -> np.ndarray:
@@ -81,14 +86,14 @@ class StanceBalance:
 
     def update(self, physics, leg: str, target_xy: np.ndarray, dt: float) -> np.ndarray:
         """Integrate this tick's correction from the measured CoM's error to ``target_xy``; return it (deg)."""
-        model, data = physics.model.ptr, physics.data.ptr
+        data = physics.data.ptr
+        ids = _ids(physics.model.ptr)
         com = physics.center_of_mass()
         err = np.asarray(target_xy, dtype=float) - com[:2] - self.lead_s * physics.center_of_mass_velocity()[:2]
-        cols = []
-        for dof in ("ankle_pitch", "ankle_roll"):
-            jid = model.joint(f"{leg}_{dof}").id
-            cols.append(-np.cross(data.xaxis[jid], com - data.xanchor[jid])[:2])  # CoM motion per radian
-        step = np.linalg.lstsq(np.column_stack(cols), err, rcond=None)[0]
+        cols = [_neg_cross_xy(data.xaxis[jid], com - data.xanchor[jid])  # CoM motion per radian
+                for jid in (ids[f"{leg}_ankle_pitch"], ids[f"{leg}_ankle_roll"])]
+        (p0, p1), (r0, r1) = cols
+        step = np.linalg.lstsq(np.array([[p0, r0], [p1, r1]]), err, rcond=None)[0]  # the columns side by side
         self.correction = np.clip(self.correction + np.degrees(step) * dt / self.time_constant_s,
                                   -self.limit_deg, self.limit_deg)
         return self.correction
@@ -98,6 +103,31 @@ class StanceBalance:
         self.correction = self.correction * np.exp(-dt / time_constant_s)
         self.correction[np.abs(self.correction) < 0.01] = 0.0
         return self.correction
+
+
+_model_ids: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> name -> id
+
+
+def _ids(model: mj.MjModel) -> dict:
+    """The ids of the ankle joints (``LEG_ankle_pitch``, ``LEG_ankle_roll``) and feet (``LEG_foot``) of ``model``,
+    looked up once per model (the controllers ask every tick)."""
+    ids = _model_ids.get(model)
+    if ids is None:
+        ids = {}
+        for leg in body.LEGS:
+            ids[f"{leg}_foot"] = model.body(f"{leg}_foot").id
+            for dof in ("ankle_pitch", "ankle_roll"):
+                if mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, f"{leg}_{dof}") >= 0:
+                    ids[f"{leg}_{dof}"] = model.joint(f"{leg}_{dof}").id
+        _model_ids[model] = ids
+    return ids
+
+
+def _neg_cross_xy(a: np.ndarray, r: np.ndarray) -> tuple[float, float]:
+    """-(a x r)[:2] for 3-vectors, with np.cross's products and differences (the same doubles), on plain floats:
+    numpy's per-call overhead dominates on arrays this small, and this runs every control tick."""
+    (a0, a1, a2), (r0, r1, r2) = a.tolist(), r.tolist()
+    return -(a1 * r2 - a2 * r1), -(a2 * r0 - a0 * r2)
 
 
 @dataclasses.dataclass
@@ -117,10 +147,11 @@ class SoleLeveller:
 
     def update(self, physics, leg: str, dt: float) -> float:
         """Integrate this tick's correction from the measured sole roll of ``leg``; return it (deg)."""
-        model, data = physics.model.ptr, physics.data.ptr
-        y = data.xmat[model.body(f"{leg}_foot").id].reshape(3, 3)[:, 1]
-        jid = model.joint(f"{leg}_ankle_roll").id
-        rate = float(np.cross(data.xaxis[jid], y)[2])
+        data = physics.data.ptr
+        ids = _ids(physics.model.ptr)
+        y = data.xmat[ids[f"{leg}_foot"]].reshape(3, 3)[:, 1]
+        a = data.xaxis[ids[f"{leg}_ankle_roll"]].tolist()
+        rate = a[0] * float(y[1]) - a[1] * float(y[0])  # (a x y)_z, as np.cross computes it
         if abs(rate) < 0.2:
             return self.correction
         step = -math.degrees(math.asin(max(-1.0, min(1.0, y[2])))) / rate
@@ -178,10 +209,7 @@ def planned_share(com_xy: np.ndarray, sole_left: np.ndarray, sole_right: np.ndar
 
 def contact_loads(physics) -> dict:
     """Each foot's summed normal contact force with the floor (N), from the simulator's contacts."""
-    loads = {leg: 0.0 for leg in body.LEGS}
-    for leg, _, force in physics.foot_contacts():
-        loads[leg] += force
-    return loads
+    return physics.foot_loads()
 
 
 def load_share(loads: dict) -> dict:
