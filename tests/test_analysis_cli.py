@@ -96,13 +96,13 @@ def test_report_writes_everything_and_the_side_by_side_table(db, tmp_path):
     (n_cap,) = con.execute("SELECT count(*) FROM episodes WHERE run_id = 'run-a' AND joint = 'hip' AND "
                            f"phase = 'learn' AND NOT reached_goal AND iterations = {HIP_CAP}").fetchall()[0]
     assert f"- **hip learning**: the maximum, {HIP_CAP}, is a cap, not learning: {n_cap} episodes ended at " \
-           f"{HIP_CAP} ticks" in text
+           f"{HIP_CAP} iterations" in text
     (lo, n_short) = con.execute("SELECT min(iterations), count(*) FROM episodes WHERE run_id = 'run-a' AND "
                                 "joint = 'knee' AND phase = 'learn'").fetchall()[0]
     (hi,) = con.execute("SELECT max(iterations) FROM episodes WHERE run_id = 'run-a' AND joint = 'knee' AND "
                         "phase = 'learn'").fetchall()[0]
-    assert f"- **knee learning**: the longest episode took {hi} ticks against the paper's 51; the minimum, {lo}, is " \
-           f"below the paper's 21: {n_short} episode(s) that reached a goal a median 10.0 deg away in 1-20 ticks" \
+    assert f"- **knee learning**: the longest episode took {hi} iterations against the paper's 51; the minimum, {lo}, is " \
+           f"below the paper's 21: {n_short} episode(s) that reached a goal a median 10.0 deg away in 1-20 iterations" \
            in text  # the synthetic goals lie 10 deg from the start
     assert "fig11_hip_iterations_learning_vs_execution.png): Figure 11. Hip: iterations, learning vs execution. " \
            "Departs from the paper (see above): hip learning." in text

@@ -1,5 +1,5 @@
 """The figures as a reader sees them: nothing clipped, legends off the data, panels on one y axis from 0, integer
-iteration ticks, each episode faint under a rolling mean, caps drawn, simulated time by default, time order."""
+iterations, each episode faint under a rolling mean, caps drawn, simulated time by default, time order."""
 
 import matplotlib
 
@@ -95,7 +95,7 @@ def test_the_hip_cap_is_read_from_the_episodes_drawn_and_labelled(db):
     fig = figures.draw(figures.episodes(con, runs), figures.FIGURES["18"])
     for ax in _visible_axes(fig):
         (cap,) = [ln for ln in ax.get_lines() if "cap" in ln.get_label()]
-        assert set(cap.get_ydata()) == {HIP_CAP} and f"{HIP_CAP} ticks" in cap.get_label()
+        assert set(cap.get_ydata()) == {HIP_CAP} and f"{HIP_CAP} iterations" in cap.get_label()
     assert not figures.caps(figures.episodes(con, runs), figures.FIGURES["10"])  # the knee always reached its goal
     (ms,) = {c["value"] for c in figures.caps(figures.episodes(con, runs), figures.FIGURES["14"])}
     assert ms == pytest.approx(HIP_CAP * 10.0)  # 10 ms ticks

@@ -36,10 +36,11 @@ VIEWS: dict[str, tuple[str, str]] = {
         "episodes with `episode`, the joint's 1-based episode number in its session and phase in time order (by "
         "the episode's first tick, `start_step`; an episode of 0 ticks, cut by a fall before its window opened, "
         "after the others of its stride), and `sim_duration_s`, its simulated time (from its opening to its end; "
-        "rows recorded before schema 4, one tick an iteration: iterations x the run's tick)",
+        "to the microsecond; rows recorded before schema 4, one tick an iteration: iterations x the run's tick)",
         f"""SELECT v.*, row_number() OVER (PARTITION BY run_id, phase, n_strides, joint
                                            ORDER BY stride, start_step NULLS LAST, leg) AS episode
-           FROM (SELECT e.*, s.start_step, coalesce(e.sim_time_s - e.sim_start_s, e.iterations * t.tick_s) AS sim_duration_s
+           FROM (SELECT e.*, s.start_step,
+                        coalesce(round(e.sim_time_s - e.sim_start_s, 6), e.iterations * t.tick_s) AS sim_duration_s
                  FROM episodes e
                  LEFT JOIN (SELECT run_id, phase, n_strides, stride, leg, joint, min(step) AS start_step
                             FROM steps GROUP BY ALL) s USING (run_id, phase, n_strides, stride, leg, joint)

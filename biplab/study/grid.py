@@ -16,10 +16,12 @@ from biplab.sweep.plan import MAX_RUNS, Plan, Task
 
 STUDY = "forgetting"
 DEFAULT_SEEDS = 10
-# One run: 100 learning strides, the change at stride 51. Measured on this 2-core machine (README): a run's CPU
-# is about 1.3 s to start plus 0.075 s a stride, so 100 strides are about 9 CPU seconds, and the default study
-# (7 algorithms x 3 changes x 10 seeds = 210 runs) about 210 x 9 / 2 s = 16 minutes of two cores.
-DEFAULT_STRIDES = 100
+# One run: 20 learning strides, the change at stride 11. Issue 11's agents walk quasi-static strides of 8-20
+# simulated seconds (the old agents': about 1.6 s), measured at about 0.6-0.8 CPU s a learning stride without
+# vision: 20 strides are about 14 CPU seconds with the start, and the default study (7 algorithms x 3 changes x 10
+# seeds = 210 runs) about 210 x 14 / 1.8 s = 27 minutes of two cores (README, "The study"). Before issue 11 the
+# default was 100 strides (0.075 CPU s a stride).
+DEFAULT_STRIDES = 20
 MIN_STRIDES = 4  # at least two strides before the change
 RUN_AXES = ("seed", "algorithm", "change")  # what varies between a study's runs
 # Each algorithm's tuned hyper-parameters: the value ``python -m biplab.study.tune`` chose for it (the same budget
