@@ -9,7 +9,7 @@ def test_per_session_values_are_shown_once_and_the_columns_say_what_they_count()
             for n in (25, 50) for k, j in enumerate(("hip", "knee", "ankle"))]
     text = summary_table(rows)
     assert "falls (both phases)" in text and "objects reached" in text and "wall s per stride" in text
-    assert "control ticks" in text and "first 10" in text and "median" in text
+    assert "next stable state" in text and "first 10" in text and "median" in text
     for n in (25, 50):
         assert text.count(f" {7 * n}  ") == 1 and text.count(f" {3 * n}  ") == 1  # once per session
     joint_rows = [ln.split() for ln in text.splitlines() if ln.split()[1:2] in (["hip"], ["knee"], ["ankle"])]

@@ -230,7 +230,7 @@ def plot_episodes(bands: pd.DataFrame, joint: str):
             ax.fill_between(q["episode"], q["lo"], q["hi"], color=ln.get_color(), alpha=0.25, lw=0, label="_band")
         ax.set_title(f"{n} strides", fontsize=10)
         ax.set_xlabel("episode of the joint in the session (2 per stride)")
-        ax.set_ylabel("iterations (control ticks of 10 ms)")
+        ax.set_ylabel("iterations per episode")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     for ax in axes[len(panels):]:

@@ -65,8 +65,9 @@ def summary_table(rows: list[dict]) -> str:
         lines.append(f"{r['n_strides']:>7}  {r['falls']:>19}  {r['objects_reached']:>15}  "
                      f"{r['learn_wall_per_stride_s']:>27.3f}  {r['execute_wall_per_stride_s']:>9.3f}")
     head = "  ".join(("strides", "joint ", "learning: first 10", "last 10", "execution: median"))
-    lines += ["", "Iterations per episode (control ticks, both legs): learning as the mean over the session's",
-              "first and last 10 episodes, execution as the median of its episodes:", head, "-" * len(head)]
+    lines += ["", "Iterations per episode (each an action and the joint's move to its next stable state; both",
+              "legs): learning as the mean over the session's first and last 10 episodes, execution as the median",
+              "of its episodes:", head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['n_strides']:>7}  {r['joint']:<6}  {r['learn_first']:>18.1f}  {r['learn_last']:>7.1f}  "
                      f"{r['execute_median']:>17.1f}")

@@ -164,7 +164,8 @@ EPISODES = Table(
     "transaction, so its presence means the episode's steps and Q values are complete",
     _EPISODE_KEY
     + (
-        _c("iterations", "INTEGER", "ticks", "control ticks the episode took", minimum=0),
+        _c("iterations", "INTEGER", "", "iterations the episode took (an action and the joint's move to its next "
+           "stable state; before schema 4 one control tick each)", minimum=0),
         _c("total_reward", "DOUBLE", "", "sum of rewards over the episode"),
         _c("mean_random", "DOUBLE", "", "mean of the exploration random draws; NULL when none were drawn",
            nullable=True),

@@ -2,7 +2,7 @@
 iterations the joints need after the change, how soon they are back to their level before it, how often the biped
 fell, and how often the algorithm beats plain Q-learning; ``study.md``, its figures and the JSON cells.
 
-Scores. A stride's score is the mean iterations (control ticks) of its six joint episodes (both legs' hip, knee
+Scores. A stride's score is the mean iterations of its six joint episodes (both legs' hip, knee
 and ankle); strides in which the biped fell are left out (their episodes were cut short by the fall, which would
 count as fast) and counted as falls instead. The change is at the stride the run's ``events`` row names (for
 ``none``, the stride the change would have been at: the config's ``change_stride``, 0 meaning the middle).

@@ -46,7 +46,7 @@ def plot_iterations(bands: pd.DataFrame, table: pd.DataFrame, change: str):
     ax.set_title(f"{change}: iterations per episode (mean of a stride's six), IQM over {seeds} seeds, 95 % band",
                  fontsize=10)
     ax.set_xlabel("learning stride")
-    ax.set_ylabel("iterations (control ticks of 10 ms)")
+    ax.set_ylabel("iterations per episode")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncols=2)

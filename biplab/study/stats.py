@@ -5,7 +5,7 @@ Probability of improvement (Agarwal et al., NeurIPS 2021, "Deep RL at the edge o
 P(X > Y), the probability that a run of algorithm X does better than a run of algorithm Y on a task, estimated over
 their seeds by the Mann-Whitney U statistic, U / (n m) with U = sum over all pairs of S(x_i, y_j), S = 1 when x_i is
 better, 1/2 when tied, 0 when worse; over several tasks, the mean of the tasks' probabilities. Here *better is
-fewer iterations* (a joint that reaches its goal in fewer control ticks), so S(x, y) = 1 when x < y: 0.5 is no
+fewer iterations* (a joint that reaches its goal in fewer iterations), so S(x, y) = 1 when x < y: 0.5 is no
 difference, above 0.5 X needs fewer iterations than Y more often than not.
 """
 
