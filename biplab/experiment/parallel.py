@@ -94,8 +94,11 @@ def run_sessions(config, sink, run_id: str, progress, jobs: int, resume: dict, r
     others = set(multiprocessing.active_children())  # children that are not this pool's workers
     with cf.ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=ctx, initializer=_init_worker,
                                 initargs=(q,)) as pool:
-        futures = [None] * n  # in the config's order; submitted longest session first, so that the last to
-        for i in sorted(range(n), key=lambda k: -config.strides[k]):  # start is a short one (25+100 | 50+75)
+        # futures in the config's order; with two or more workers submitted longest session first, so that the
+        # last to start is a short one (25+100 | 50+75); one worker walks them in the config's order
+        order = sorted(range(n), key=lambda k: -config.strides[k]) if min(jobs, n) > 1 else range(n)
+        futures = [None] * n
+        for i in order:
             futures[i] = pool.submit(_session, run_session, config.to_dict(), i, run_id, wants,
                                      resume.get(config.strides[i]))
         try:
