@@ -320,3 +320,29 @@ def test_execution_breaks_a_cycle_in_the_lookup_table():
     # Without the rule the joint cycles -9 -5 -9 -5 ... until the tick budget ends.
     summary = _run(_cycling_agent(False), -9.0)
     assert not summary.reached_goal and summary.iterations == 40 and summary.stuck_moves == 0
+
+
+def test_execution_breaks_a_self_loop_where_the_action_cannot_move_the_joint():
+    # Every state goes up but bin 5 = [-10, -8), which goes down (-4 deg) into a wall at -9 deg: the joint stays.
+    # The second decision finds it where the first did (moved 0 < 1 deg, a quarter of the 4-deg increment): forced
+    # +4 -> -5 (bin 7: up) -> -1, within the 1-deg tolerance. Three iterations, one forced.
+    def run(agent, ticks=40):
+        angle = -9.0
+        agent.begin_episode(angle, 0.0, "execute")
+        for _ in range(ticks):
+            d = agent.act(angle)
+            angle = max(-9.0, angle + d.increment_deg)  # the wall
+            if agent.observe(angle).reached_goal:
+                break
+        return agent.end_episode()
+
+    def agent(break_cycles):
+        a = _cycling_agent(break_cycles)
+        a._lookup_action[7] = a._lookup_action[0]  # bin 7 goes up too
+        a._lookup_action[5] = int(np.argmin(a.increments))  # bin 5 pushes into the wall
+        return a
+
+    summary = run(agent(True))
+    assert summary.reached_goal and summary.iterations == 3 and summary.stuck_moves == 1
+    summary = run(agent(False))  # without the rule it pushes into the wall until the tick budget ends
+    assert not summary.reached_goal and summary.iterations == 40 and summary.stuck_moves == 0

@@ -21,8 +21,9 @@ Phases:
 Stuck rule (section 2.3: no joint stays at one position for more than 10 s): the agent counts consecutive
 ticks that start in the same state; on the ``stuck_ticks``-th (= stuck_seconds / dt_s) and every further one it
 overrides its choice with the largest increment toward the goal and counts a stuck move. In execution, coming
-back to a state the episode has already left (a cycle in the lookup table) is treated the same way
-(``break_cycles``). Forced ticks make no exploration draw. Transitions of forced ticks update Q like any other.
+back to a state the episode has already left (a cycle in the lookup table), or deciding again in the state of the
+last decision with the joint moved by less than a quarter of the smallest increment (a self-loop: the action did
+not move the joint, e.g. a target clipped where the joint already is), is treated the same way (``break_cycles``). Forced ticks make no exploration draw. Transitions of forced ticks update Q like any other.
 """
 
 from __future__ import annotations
@@ -137,6 +138,7 @@ class _Episode:
     stuck_moves: int = 0
     dwell_state: int = -1
     dwell_ticks: int = 0
+    last_deg: float = math.nan  # the angle of the last decision (a stall: the next one finds the joint there)
     left_states: list = dataclasses.field(default_factory=list)  # states the episode has moved out of
     # The decision awaiting observe(); -1 when none.
     pending_state: int = -1
@@ -155,6 +157,7 @@ class JointAgent:
         self.name = name
         self.algorithm = get_algorithm(config.algorithm)
         self.increments = increments_of(config)
+        self._stall_deg = float(np.min(np.abs(self.increments[self.increments != 0]))) / 4
         self._rng = rng
         shape = (config.n_states, len(self.increments))
         # The initial table (q_decay decays toward it, restart_oracle restarts from it).
@@ -229,8 +232,12 @@ class JointAgent:
         state = state_of(self.config, current_deg)
         if state != ep.dwell_state and ep.dwell_state >= 0:
             ep.left_states.append(ep.dwell_state)
-        cycle = (ep.phase == "execute" and self.config.break_cycles and state != ep.dwell_state
-                 and state in ep.left_states)
+        # execution's lookup table is deterministic: a state it has left, or a decision that did not move the
+        # joint out of its state or by a quarter of the smallest increment (a self-loop), would repeat for ever
+        stalled = state == ep.dwell_state and abs(current_deg - ep.last_deg) < self._stall_deg
+        cycle = (ep.phase == "execute" and self.config.break_cycles
+                 and (state in ep.left_states if state != ep.dwell_state else stalled))
+        ep.last_deg = float(current_deg)
         ep.dwell_ticks = ep.dwell_ticks + 1 if state == ep.dwell_state else 1
         ep.dwell_state = state
         q_row = self._q[state]

@@ -82,8 +82,9 @@ class AgentConfig:
     # Whether execution-phase ticks also update Q (and apply forgetting); off: execution only reads.
     execution_updates_q: bool = False
     # Execution: coming back to a state the episode has already left is a cycle of the lookup table (it can hold
-    # one when learning stopped exploring early); the joint is then moved on toward the goal, as the stuck rule
-    # does, and the move is counted as a stuck move.
+    # one when learning stopped exploring early), and a decision that finds the joint where the last one did (a
+    # self-loop) is one of length one; the joint is then moved on toward the goal, as the stuck rule does, and the
+    # move is counted as a stuck move.
     break_cycles: bool = True
     # The baselines' defaults are the best of three values each on the tuning seeds (README "Baselines",
     # python -m biplab.study.tune).
