@@ -17,6 +17,7 @@ from biplab.sim import body
 from biplab.sim.world_change import CHANGES, WorldChange  # noqa: F401  (CHANGES: read here by the study)
 
 PAPER_STRIDES = (25, 50, 75, 100)
+VISION_FRAMES = ("step", "rate")
 
 
 MAX_STRIDES = 10_000  # per session: 2 x 10,000 strides of ~300 ticks fit the session's block of 10^7 tick numbers
@@ -55,12 +56,19 @@ class ExperimentConfig:
     overshoot_margin_deg: float = 3.0  # past the goal: the swing goal's foot is 4.5 cm above the floor
     goal_tolerance_deg: float = 2.0  # |goal - angle| at or below this reaches the goal
     stuck_seconds: float = 10.0  # the stuck rule's limit (section 2.3): a joint is then moved on to its goal
+    # A stride that walks no step of its own for this long (simulated s) is lost: vision searching for a target out
+    # of its sight turns in place for ever. The robot is then put back at the start, in an arena laid anew, as after
+    # a fall (not counted as one). A search's whole turn takes about 110 s (36 steps of 10 deg).
+    lost_after_s: float = 180.0
     # The baselines' own hyper-parameters (biplab.rl.AgentConfig; each algorithm reads only its own).
     q_decay_rate: float = 0.001  # q_decay: per learning tick, Q <- Q + rate * (Q0 - Q)
     planning_steps: int = 5  # dyna_q_plus: planning updates per learning tick
     kappa: float = 0.001  # dyna_q_plus: the planning reward's bonus kappa * sqrt(ticks since the pair was tried)
     vision: bool = True  # walk toward the object located by the torso camera (else ground truth)
-    vision_rate_hz: float = 2.0  # torso-camera frames per simulated second
+    # When the torso camera renders: "step", once for each step the walker plans (it reads its goal only then;
+    # biplab.experiment.vision_goal), or "rate", vision_rate_hz frames per simulated second.
+    vision_frames: str = "step"
+    vision_rate_hz: float = 2.0
     variant: str = "12dof"  # the walking body (see README: the 10-DOF body cannot balance on one foot)
     execute: bool = True  # each session executes after learning (false: learning strides only, as the study runs)
     # A change of the world in each session (biplab.sim.world_change): "none" (the paper's world), "weak_servo" (one
@@ -98,11 +106,13 @@ class ExperimentConfig:
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {value!r}")
         for name in ("learning_rate", "reward_alpha", "bin_width_deg", "max_step_deg", "vision_rate_hz",
-                     "goal_tolerance_deg", "stuck_seconds", "action_deg", "settle_deg", "iteration_max_s",
+                     "goal_tolerance_deg", "stuck_seconds", "lost_after_s", "action_deg", "settle_deg", "iteration_max_s",
                      "explore_margin_deg", "overshoot_margin_deg"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be positive, got {value!r}")
+        if self.vision_frames not in VISION_FRAMES:
+            raise ValueError(f"vision_frames: unknown {self.vision_frames!r}; known: {', '.join(VISION_FRAMES)}")
         body.check_variant(self.variant)
         self.agent_config("left", "hip", control_dt=0.01)  # the agents' own checks (e.g. gamma < 1)
         self._check_change()

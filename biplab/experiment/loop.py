@@ -88,6 +88,7 @@ class _Stride:
     fell: bool = False
     inside: int = 0  # ticks with the ZMP inside the support polygon
     ticks: int = 0
+    own_tick: int = 0  # the last tick of one of the stride's own steps (or of a reset): the lost rule's clock
     plan: object = None  # the walker's current step plan
     plan_tick: int = 0  # ticks into it
     open_eps: dict = dataclasses.field(default_factory=dict)  # joint -> _Episode
@@ -115,13 +116,16 @@ class Session:
         for (leg, joint), ss in zip(((leg, joint) for leg in body.LEGS for joint in body.RL_JOINTS), agent_seeds):
             self.agents[(leg, joint)] = JointAgent(config.agent_config(leg, joint, self.dt),
                                                    np.random.default_rng(ss), name=f"{leg}_{joint}")
-        self.goal_fn = VisionGoal(rate_hz=config.vision_rate_hz) if config.vision else None
+        self.goal_fn = VisionGoal(rate_hz=config.vision_rate_hz, on_plan=config.vision_frames == "step") \
+            if config.vision else None
         self.task = self.env.task  # it judges the stops in front of the target and moves it on
         self.step = index * STEP_BLOCK  # the next control tick's number (steps.step)
         self.stride_base = 2 * sum(config.strides[:index])  # strides of the sessions before, for the stride timeline
         self.tracing = bool(getattr(sink, "wants_trace", False))
         self.checkpointing = bool(getattr(sink, "wants_checkpoints", True))
         self.falls = 0
+        self.lost = 0  # resets by the lost rule (``lost_after_s``; not in the checkpoint: a resumed session counts
+        # from 0)
         self.done: tuple[str, int] | None = None  # (phase, stride) of the last stride written
         self.iterations = {phase: {} for phase in PHASES}  # phase -> joint -> iterations per episode
         self.wall = {phase: 0.0 for phase in PHASES}  # wall-clock seconds spent in each phase's strides
@@ -180,6 +184,10 @@ class Session:
                 self._fell(st, step_no)
             elif len(self.task.stop_distances) > moves:
                 self._target_moved(st, step_no)
+            elif st.schedule:
+                st.own_tick = st.ticks
+            elif (st.ticks - st.own_tick) * self.dt > self.config.lost_after_s:
+                self._lost(st, step_no)
         return self._end_stride(st, wall0)
 
     def _begin_stride(self, phase: str, stride: int) -> "_Stride":
@@ -340,12 +348,25 @@ class Session:
             for joint in st.schedule["order"][st.schedule["next"]:]:
                 self._empty_episode(st.plan.swing_leg, joint, st.phase, st.stride, st.episodes_rows, st.q_rows)
             st.done_legs.add(st.plan.swing_leg)
+        self._reset(st)
+
+    def _lost(self, st: "_Stride", step_no: int) -> None:
+        """No step of the stride's own for ``lost_after_s``: put the robot back at the start in an arena laid anew
+        (the stride goes on; its episodes so far stand), as after a fall but not counted as one."""
+        self.lost += 1
+        if st.rec is not None:
+            st.rec.event(step_no, self.physics.data.time, f"lost: no step of the stride's own in "
+                         f"{self.config.lost_after_s:g} s (searching: {self.walker.search}); reset", "WARN")
+        self._reset(st)
+
+    def _reset(self, st: "_Stride") -> None:
+        """Back to the start pose in an arena laid anew (the environment's reset): the walk starts again."""
         self.env.reset()
         self.walker.reset(self.physics)
         if self.goal_fn is not None:
             self.goal_fn.reset()
         self._prev_vel = self.physics.center_of_mass_velocity()
-        st.plan, st.open_eps, st.schedule = self.walker.plan, {}, {}
+        st.plan, st.open_eps, st.schedule, st.own_tick = self.walker.plan, {}, {}, st.ticks
 
     def _target_moved(self, st: "_Stride", step_no: int) -> None:
         """The task moved the target on: vision forgets the old one; the event log says how the stop went."""

@@ -1,7 +1,9 @@
 """The walker's goal from the torso camera: render at a fixed rate, locate the target by label, remember it.
 
-Frames are rendered every ``1 / rate_hz`` s of simulated time (by default the experiment's 2 Hz), not every
-physics step. The target's world position is the median of its last few detections; it is remembered when the
+Frames are rendered every ``1 / rate_hz`` s of simulated time (the scripted vision walk's 5 Hz), not every
+physics step, or, with ``on_plan`` (the experiment's default, ``ExperimentConfig.vision_frames = "step"``), once
+for each step the walker plans: the walker reads its goal only when it plans a step (``Walker.plans_next``), so a
+frame between two plans steers nothing (a quasi-static step lasts 3-10 s; at 2 Hz, 6-20 frames a step). The target's world position is the median of its last few detections; it is remembered when the
 object leaves the view (it does on the final approach: the camera looks 15 deg down and sees the floor from about
 1.2 m ahead). Until the target
 has been seen, the walker is asked to search by turning in place. A reached target is moved on within a second, so
@@ -44,11 +46,14 @@ class VisionGoal:
     CHECKPOINT_SKIP = ("last_image", "last_camera", "_median")
 
     def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
-                 memory: int = 3, give_up_s: float = 3.0, max_roll_deg: float | None = None) -> None:
+                 memory: int = 3, give_up_s: float = 3.0, max_roll_deg: float | None = None,
+                 on_plan: bool = False) -> None:
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
         sim_camera.check_resolution(width, height)
         self.period_s = 1.0 / rate_hz
+        self.on_plan = on_plan  # a frame whenever the walker plans a step (then rate_hz is not used)
+        self._last_frame_s = -1.0  # simulated time of the latest frame
         self.give_up_s = give_up_s
         self.max_roll_deg = max_roll_deg
         self._standing_since: float | None = None
@@ -68,11 +73,16 @@ class VisionGoal:
         self._recent.clear()
         self._median = None
         self._next_frame_s = 0.0
+        self._last_frame_s = -1.0
         self._standing_since = None
+
+    def _due(self, now: float, walker) -> bool:
+        """Whether this tick renders a frame: the walker is about to plan (``on_plan``), or the period is up."""
+        return walker.plans_next if self.on_plan else now >= self._next_frame_s
 
     def __call__(self, physics, walker) -> np.ndarray | None:
         now = physics.data.time
-        if now + self.period_s < self._next_frame_s:  # simulated time went back: the episode was reset
+        if now < self._last_frame_s:  # simulated time went back: the episode was reset
             self.reset()
             self.seen.clear()  # the arena was laid anew
         if walker.standing and self._recent:
@@ -83,8 +93,8 @@ class VisionGoal:
                 self._standing_since = None
         else:
             self._standing_since = None
-        if now >= self._next_frame_s:
-            self._next_frame_s = now + self.period_s
+        if self._due(now, walker):
+            self._next_frame_s, self._last_frame_s = now + self.period_s, now
             rgb, cam = sim_camera.render(physics, self.width, self.height)
             self.frames += 1
             self.last_image, self.last_camera = rgb, cam

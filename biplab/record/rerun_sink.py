@@ -297,7 +297,11 @@ class RerunSink(BaseSink):
             translation=np.array([f.position for f in frames]), mat3x3=np.array([f.rotation for f in frames])))
         samples, keys = video.encode([f.rgb for f in frames])
         rec.send_columns(layout.CAMERA_IMAGE, indexes=[rr.TimeColumn("step", sequence=[f.step for f in frames])],
-                         columns=rr.VideoStream.columns(sample=samples, is_keyframe=keys))
+                         columns=rr.VideoStream.columns(sample=samples))
+        key_steps = [f.step for f, key in zip(frames, keys) if key]  # a sparse marker: only the keyframes carry it
+        if key_steps:
+            rec.send_columns(layout.CAMERA_IMAGE, indexes=[rr.TimeColumn("step", sequence=key_steps)],
+                             columns=rr.VideoStream.columns(is_keyframe=[True] * len(key_steps)))
         boxes = np.array([d.bbox for f in frames for d in f.detections], dtype=float).reshape(-1, 4)
         labels = [f"{d.label} {d.range_m:.2f} m" for f in frames for d in f.detections]
         rec.send_columns(layout.DETECTIONS, indexes=idx, columns=rr.Boxes2D.columns(
@@ -360,7 +364,7 @@ class _Video:
     streams take no B-frames); a keyframe first and every ``KEYINT`` frames. About a tenth of the JPEG frames' size
     on these scenes; Rerun's viewers decode AV1 themselves."""
 
-    KEYINT = 40  # frames between keyframes: 20 s at the vision rate of 2 Hz
+    KEYINT = 40  # frames between keyframes: a few strides' frames (one a planned step), 20 s at 2 Hz
     CRF = 35
     # SVT-AV1's level of parallelism: one thread. A low-delay stream of small frames leaves its thread pool little
     # to share, and the pool's threads cost CPU the simulation could use; the samples are the same bytes either way

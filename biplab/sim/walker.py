@@ -111,6 +111,11 @@ class Walker:
         return self._length if self.plan is not None and self.plan.swing_leg is not None else 0.0
 
     @property
+    def plans_next(self) -> bool:
+        """True when the next call plans a new step (or stand): the goal set before it is the one that steers it."""
+        return self.plan is None or self.ctl.done
+
+    @property
     def standing(self) -> bool:
         """True while the robot stands in double support with nothing planned."""
         return self.plan is not None and self.plan.swing_leg is None and self._closed

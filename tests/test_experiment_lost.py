@@ -1,0 +1,36 @@
+"""The lost rule: a stride whose robot walks no step of its own for ``lost_after_s`` starts the walk again."""
+
+import numpy as np
+
+from biplab.experiment import loop
+from biplab.experiment.config import ExperimentConfig
+from biplab.record import MemorySink, RunInfo
+
+
+def test_a_target_out_of_sight_puts_the_robot_back_at_the_start_instead_of_searching_for_ever():
+    config = ExperimentConfig(strides=(1,), seed=3, lost_after_s=12.0)
+    sink = MemorySink()
+    sink.wants_checkpoints = False
+    sink.start_run(RunInfo("lost", 3, config.algorithm, config.to_dict()))
+    session = loop.Session(config, 0, np.random.SeedSequence(3).spawn(1)[0], "lost", sink)
+    label = session.physics.target_label()
+    session.physics.set_object_position(label, (60.0, 0.0))  # far beyond what the torso camera can make out
+    start = session.physics.torso_position()[:2].copy()
+    moved = []
+    reset = session._reset
+
+    def watch(st):  # where the robot was when the rule reset it, and how long the stride had gone without a step
+        moved.append((session.physics.torso_position()[:2].copy(), (st.ticks - st.own_tick) * session.dt))
+        reset(st)
+
+    session._reset = watch
+    gait = session.run_stride("learn", 1)
+    assert session.lost == 1 and session.falls == 0 and not gait["fell"]
+    where, waited = moved[0]
+    # it searched by turning in place (no stride step: the feet stayed near where it stood) for just over 12 s
+    assert np.linalg.norm(where - start) < 0.3 and 12.0 < waited <= 12.0 + session.dt + 1e-9
+    # after the reset the target lies in a new arena, in sight: both legs swung with their agents
+    ep = sink.frame("episodes")
+    assert sorted(zip(ep.leg, ep.joint)) == sorted((leg, j) for leg in ("left", "right") for j in ("hip", "knee",
+                                                                                                       "ankle"))
+    assert np.hypot(*session.physics.target_position()[:2]) < 10.0
