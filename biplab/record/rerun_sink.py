@@ -103,7 +103,9 @@ class RerunSink(BaseSink):
         rec = self._open(run.run_id, tmp)
         try:
             if path.exists():
-                old = self._rr.chunk.RrdReader(str(path)).stream()
+                with warnings.catch_warnings():  # an interrupted run's stream has no footer (the module doc)
+                    warnings.filterwarnings("ignore", message="RRD file has no footer")
+                    old = self._rr.chunk.RrdReader(str(path)).stream()
                 rec.send_chunks(c for c in old if _keep_chunk(c, ranges))
         except (RuntimeError, OSError, ValueError) as exc:  # cut mid-message by the crash: keep it aside, go on
             rec.disconnect()
@@ -145,7 +147,9 @@ class RerunSink(BaseSink):
         is replaced only once the compacted one is whole."""
         rr = self._rr
         tmp = path.with_name(path.name + ".compacting")
-        store = rr.chunk.RrdReader(str(path)).stream().collect(optimize=rr.chunk.OptimizationProfile.LIVE)
+        with warnings.catch_warnings():  # the stream has no footer by design (see the module doc): reading it is
+            warnings.filterwarnings("ignore", message="RRD file has no footer")  # what this rewrite is for
+            store = rr.chunk.RrdReader(str(path)).stream().collect(optimize=rr.chunk.OptimizationProfile.LIVE)
         rec = self._open(run_id, tmp, footer=True)
         rec.send_chunks(store.stream())
         rec.flush()
@@ -296,12 +300,10 @@ class RerunSink(BaseSink):
         rec.send_columns(layout.CAMERA, indexes=idx, columns=rr.Transform3D.columns(
             translation=np.array([f.position for f in frames]), mat3x3=np.array([f.rotation for f in frames])))
         samples, keys = video.encode([f.rgb for f in frames])
-        rec.send_columns(layout.CAMERA_IMAGE, indexes=[rr.TimeColumn("step", sequence=[f.step for f in frames])],
-                         columns=rr.VideoStream.columns(sample=samples))
-        key_steps = [f.step for f, key in zip(frames, keys) if key]  # a sparse marker: only the keyframes carry it
-        if key_steps:
-            rec.send_columns(layout.CAMERA_IMAGE, indexes=[rr.TimeColumn("step", sequence=key_steps)],
-                             columns=rr.VideoStream.columns(is_keyframe=[True] * len(key_steps)))
+        for f, sample, key in zip(frames, samples, keys):  # a frame or a few a stride: one row each, the keyframe
+            rec.set_time("step", sequence=f.step)  # marker on the keyframes only (Rerun reads it as sparse)
+            rec.log(layout.CAMERA_IMAGE, rr.VideoStream.from_fields(sample=sample, is_keyframe=True if key else None))
+        rec.reset_time()
         boxes = np.array([d.bbox for f in frames for d in f.detections], dtype=float).reshape(-1, 4)
         labels = [f"{d.label} {d.range_m:.2f} m" for f in frames for d in f.detections]
         rec.send_columns(layout.DETECTIONS, indexes=idx, columns=rr.Boxes2D.columns(
