@@ -263,3 +263,14 @@ def test_resume_sets_a_damaged_recording_aside_and_records_anew(tmp_path):
     assert not (tmp_path / "runs" / "cut.rrd.resuming").exists()
     store = rr.chunk.RrdReader(str(path)).stream().collect()
     assert _frame(store, "/agents/right/hip/reward").step.min() == 300  # the resumed strides, readable
+
+
+def test_a_pose_is_logged_at_the_ticks_where_it_changes():
+    import numpy as np
+
+    from biplab.record.rerun_sink import _changed_rows
+
+    rows = np.array([[0, 0], [0, 0], [1, 0], [1, 0], [np.nan, 0], [np.nan, 0]], dtype=float)
+    assert _changed_rows(rows, np.array([0.0, 0.0])).tolist() == [2, 4, 5]  # NaN is never the same pose
+    assert _changed_rows(rows, None).tolist() == [0, 2, 4, 5]  # nothing logged before: the first row too
+    assert _changed_rows(rows[:2], np.array([0.0, 1.0])).tolist() == [0]

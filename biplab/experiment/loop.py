@@ -305,8 +305,11 @@ class Session:
                     or ep.ticks >= self.stuck_ticks):
                 continue
             tr = self._observe(ep, angle, step_no, (zx, zy, zin))
-            if rec is not None and d.forced:
-                rec.event(step_no, physics.data.time, f"stuck rule moved {ep.leg} {joint} on", "WARN")
+            if rec is not None and d.forced:  # the agent's own rule: in execution a cycle of its lookup table (a
+                # state it had left, or one its action did not move it out of), else its dwell limit
+                rec.event(step_no, physics.data.time, f"lookup cycle broken: {ep.leg} {joint} moved toward its goal"
+                          if st.phase == "execute" else f"stuck rule moved {ep.leg} {joint} on", "INFO"
+                          if st.phase == "execute" else "WARN")
             if tr.reached_goal:
                 ep.held = ep.goal
                 self._close({joint: ep}, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=False)

@@ -250,7 +250,7 @@ class RerunSink(BaseSink):
                 if b in limbs.bodies:
                     continue
                 p = pose[:, b]
-                moved = _changed(p, last.get(body), lambda x, y: np.array_equal(x, y))
+                moved = _changed_rows(p, last.get(body))
                 last[body] = p[-1]
                 if len(moved):
                     rec.send_columns(layout.body_path(body), indexes=at(moved), columns=rr.Transform3D.columns(
@@ -495,6 +495,17 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     bw, bx, by, bz = np.moveaxis(np.broadcast_to(b, a.shape), -1, 0)
     return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
                      aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+
+def _changed_rows(rows: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
+    """``_changed`` of the rows of one array (T, ...) with ``np.array_equal``, vectorised: a row differs from the one
+    before it where any value does (NaN differs from NaN, as ``np.array_equal`` has it)."""
+    rows = np.asarray(rows)
+    before = np.concatenate([rows[:1] if previous is None else np.asarray(previous)[None], rows[:-1]])
+    differs = (rows != before).reshape(len(rows), -1).any(axis=1)
+    if previous is None:
+        differs[0] = True
+    return np.flatnonzero(differs)
 
 
 def _changed(rows, previous, same) -> np.ndarray:
