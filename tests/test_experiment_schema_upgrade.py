@@ -2,6 +2,7 @@
 
 import duckdb
 import pytest
+from _schema_versions import downgrade
 
 from biplab.record import DuckDBSink
 from biplab.record.duckdb_sink import SchemaVersionError, connect_readonly
@@ -16,11 +17,8 @@ def test_a_version_3_file_gets_end_reasons_from_its_rows(tmp_path):
     con = duckdb.connect(str(path))
     before = con.execute("SELECT count(*), count(*) FILTER (WHERE fell), count(*) FILTER (WHERE reached_goal AND NOT fell)"
                          " FROM episodes").fetchone()
-    con.execute("ALTER TABLE episodes DROP COLUMN stuck_moves")
-    con.execute("ALTER TABLE episodes DROP COLUMN end_reason")
-    con.execute("ALTER TABLE episodes DROP COLUMN sim_start_s")
+    downgrade(con, 3)
     con.execute("UPDATE episodes SET reached_goal = false WHERE joint = 'ankle' AND NOT fell")  # a closed window
-    con.execute("UPDATE meta SET value = '3' WHERE key = 'schema_version'")
     con.close()
     with pytest.raises(SchemaVersionError, match="schema version 3; .*upgrades it"):
         connect_readonly(path)

@@ -7,6 +7,7 @@ import textwrap
 import duckdb
 import pandas as pd
 import pytest
+from _schema_versions import downgrade
 
 from biplab.record import (
     SCHEMA_VERSION,
@@ -259,13 +260,7 @@ def test_a_version_1_file_is_upgraded_in_place_and_keeps_its_rows(tmp_path):
     with DuckDBSink(path) as db:
         _record(db)
     con = duckdb.connect(str(path))  # make it the version-1 layout: no rrd_path, no checkpoints or events table
-    con.execute("ALTER TABLE runs DROP COLUMN rrd_path")
-    con.execute("DROP TABLE checkpoints")
-    con.execute("DROP TABLE events")
-    con.execute("ALTER TABLE episodes DROP COLUMN stuck_moves")  # and no version-4 columns
-    con.execute("ALTER TABLE episodes DROP COLUMN end_reason")
-    con.execute("ALTER TABLE episodes DROP COLUMN sim_start_s")
-    con.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
+    downgrade(con, 1)
     con.close()
     with pytest.raises(SchemaVersionError, match="schema version 1; .*upgrades it"):
         connect_readonly(path)

@@ -10,6 +10,7 @@ import sys
 import duckdb
 import numpy as np
 import pytest
+from _schema_versions import downgrade
 from dm_control import mujoco
 
 from biplab.experiment import loop
@@ -268,10 +269,7 @@ def test_a_version_2_file_gains_the_events_table(tmp_path):
     path = tmp_path / "v2.duckdb"
     DuckDBSink(path).close()
     con = duckdb.connect(str(path))
-    con.execute("DROP TABLE events")
-    for column in ("end_reason", "stuck_moves", "sim_start_s"):  # version 4's
-        con.execute(f"ALTER TABLE episodes DROP COLUMN {column}")
-    con.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+    downgrade(con, 2)
     con.close()
     with DuckDBSink(path) as db:
         assert db.upgraded_from == 2

@@ -42,6 +42,7 @@ from biplab.experiment.vision_goal import VisionGoal
 from biplab.experiment.world import WorldSchedule
 from biplab.record import Checkpoint, EpisodeBatch, RunInfo
 from biplab.rl import JointAgent
+from biplab.rl.config import ticks_in
 from biplab.sim import body, gait, load, walker as walker_mod, zmp
 
 PHASES = ("learn", "execute")
@@ -137,8 +138,8 @@ class Session:
         self.policy = "agent"  # or a baseline of biplab.experiment.policies (the ablation's)
         ranges = body.joint_ranges(variant=config.variant)
         self._range = [ranges[name] for name in self.joints]
-        self.stuck_ticks = max(1, math.floor(config.stuck_seconds / self.dt + 1e-9))  # the stuck rule's limit
-        self.iteration_ticks = max(1, math.floor(config.iteration_max_s / self.dt + 1e-9))  # an iteration's longest
+        self.stuck_ticks = ticks_in(config.stuck_seconds, self.dt)  # the stuck rule's limit
+        self.iteration_ticks = ticks_in(config.iteration_max_s, self.dt)  # an iteration's longest
         self.last_stride_sim_s = 0.0
         self._last_zmp = (0.0, 0.0, False)  # the last tick's cart-table ZMP x, y and whether it was inside
 

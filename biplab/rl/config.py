@@ -135,7 +135,7 @@ class AgentConfig:
     @property
     def stuck_ticks(self) -> int:
         """Most consecutive control ticks the joint may start in one state (stuck_seconds / dt_s, at least 1)."""
-        return max(1, math.floor(self.stuck_seconds / self.dt_s + 1e-9))
+        return ticks_in(self.stuck_seconds, self.dt_s)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of every field (for the run record and checkpoints)."""
@@ -149,3 +149,8 @@ class AgentConfig:
         if unknown:
             raise ValueError(f"unknown AgentConfig keys: {', '.join(unknown)}")
         return cls(**dict(data))
+
+
+def ticks_in(seconds: float, dt_s: float) -> int:
+    """Whole control ticks of ``dt_s`` in ``seconds`` (at least 1; a float a hair under a whole number counts whole)."""
+    return max(1, math.floor(seconds / dt_s + 1e-9))
