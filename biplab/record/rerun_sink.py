@@ -267,7 +267,9 @@ class RerunSink(BaseSink):
             rec.send_columns(layout.ZMP, indexes=every,
                              columns=rr.Points3D.columns(positions=zmp).partition(ok.astype(np.int32)))
             rec.send_columns(layout.COM, indexes=every, columns=rr.Points3D.columns(positions=tr.com))
-            polygons = [np.asarray(p, dtype=float).reshape(-1, 2) for p in tr.support]
+            # to the millimetre: the contact points jitter by micrometres from tick to tick, which no one sees,
+            # and unrounded nearly every tick would log a new polygon
+            polygons = [np.round(np.asarray(p, dtype=float).reshape(-1, 2), SUPPORT_DECIMALS) for p in tr.support]
             rows = _changed(polygons, last.get("support"), lambda x, y: x.shape == y.shape and np.array_equal(x, y))
             last["support"] = polygons[-1]
             if len(rows):  # a closed strip on the floor per row, none (an empty row) without contact
@@ -487,6 +489,9 @@ def _rotate_many(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     w, u = q[..., :1], q[..., 1:]
     t = 2.0 * np.cross(u, v)
     return v + w * t + np.cross(u, t)
+
+
+SUPPORT_DECIMALS = 3  # the support polygon's vertices are logged to the millimetre
 
 
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
