@@ -110,3 +110,25 @@ def test_a_rolled_frame_only_starts_the_estimate_with_a_roll_gate():
     goal(p, Walking())
     assert len(goal._recent) == 1  # an estimate exists: rolled frames no longer add to it
     assert set(goal.seen) >= {p.target_label()}  # the other objects' memory takes every frame
+
+
+def test_on_plan_the_camera_renders_only_when_the_walker_plans_a_step():
+    import biplab.sim as sim
+
+    env = sim.load(seed=0)
+    env.reset()
+    p = env.physics
+
+    class Walker:
+        standing, search, plans_next = False, False, False
+
+    walker, goal = Walker(), VisionGoal(rate_hz=5.0, on_plan=True)
+    for k, plans in enumerate([True, False, False, False, True, False, True]):  # 0.1 s apart: 5 Hz would be 4
+        walker.plans_next = plans
+        p.data.time = 0.1 * k
+        goal(p, walker)
+    assert goal.frames == 3
+    p.data.time = 0.05  # time went back (a reset): the next plan renders again
+    walker.plans_next = True
+    goal(p, walker)
+    assert goal.frames == 4
