@@ -786,8 +786,8 @@ class ToeOutWalkerConfig:
 class ToeOutWalker:
     """Walks the quasi-static toe-out gait toward ``walker.goal``: the same interface as ``walker.Walker``.
 
-    After a reset (the start pose) both feet pivot out and the first step is a half step; every step turns the
-    heading toward the goal by at most ``max_turn_deg`` and is ``step_m`` long (half that while turning by more
+    After a reset (the start pose) both feet pivot out and the first step is a straight half step; every later step
+    turns the heading toward the goal by at most ``max_turn_deg`` and is ``step_m`` long (half that while turning by more
     than 30 deg or when the goal is near); within ``stop_distance_m`` it stands in double support. The direction
     walked is the one nearest the goal's that passes every object in ``obstacles`` (xy, set like ``goal``) nearer
     than the goal at least ``clearance_m`` away. With no goal and ``search`` set it walks a tight circle to the
@@ -936,7 +936,10 @@ class ToeOutWalker:
         planner.gait = self._gait_for(self._since_reset)
         self._since_reset += 1
         turn = max(-math.radians(cfg.max_turn_deg), min(math.radians(cfg.max_turn_deg), bearing))
-        if abs(bearing) < math.radians(cfg.deadband_deg):
+        if abs(bearing) < math.radians(cfg.deadband_deg) or self._first:
+            # the half step from the pivoted feet goes straight: turned right, its landing left the next lift-off
+            # under 12 mm of margin on some machines' floating point (the BLAS kernels round the IK's solves
+            # differently), and the body fell in that step (tests/test_sim_gait_toeout.py)
             turn = 0.0
         short = self._first or abs(bearing) > math.radians(30.0) or remaining < g.step_m
         before = planner.yaw, planner.nominal
