@@ -531,7 +531,7 @@ class Session:
             rows.append(dict(n_strides=n, joint=joint, learn_first=float(np.mean(learn[:10])) if learn else math.nan,
                              learn_last=float(np.mean(learn[-10:])) if learn else math.nan,
                              execute_median=float(np.median(execute)) if execute else math.nan,
-                             falls=self.falls, objects_reached=self.task.reached,
+                             falls=self.falls, lost=self.lost, objects_reached=self.task.reached,
                              learn_wall_per_stride_s=self.wall["learn"] / n,
                              execute_wall_per_stride_s=self.wall["execute"] / n))
         return rows

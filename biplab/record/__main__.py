@@ -71,6 +71,10 @@ def summary_table(rows: list[dict]) -> str:
     for r in rows:
         lines.append(f"{r['n_strides']:>7}  {r['joint']:<6}  {r['learn_first']:>18.1f}  {r['learn_last']:>7.1f}  "
                      f"{r['execute_median']:>17.1f}")
+    lost = [(r["n_strides"], r.get("lost", 0)) for r in sessions if r.get("lost", 0)]
+    if lost:  # the lost rule's resets (ExperimentConfig.lost_after_s): the robot started again, not a fall
+        lines += ["", "Lost (no step of a stride's own for lost_after_s; started again): " +
+                  ", ".join(f"{k} in the {n}-stride session" for n, k in lost)]
     return "\n".join(lines)
 
 
