@@ -58,7 +58,7 @@ class ExperimentConfig:
     stuck_seconds: float = 10.0  # the stuck rule's limit (section 2.3): a joint is then moved on to its goal
     # A stride that walks no step of its own for this long (simulated s) is lost: vision searching for a target out
     # of its sight turns in place for ever. The robot is then put back at the start, in an arena laid anew, as after
-    # a fall (not counted as one). A search's whole turn takes about 110 s (36 steps of 10 deg).
+    # a fall (not counted as one). A search's whole turn takes about 140 s (36 steps of 10 deg, 3.9 s each).
     lost_after_s: float = 180.0
     # The baselines' own hyper-parameters (biplab.rl.AgentConfig; each algorithm reads only its own).
     q_decay_rate: float = 0.001  # q_decay: per learning tick, Q <- Q + rate * (Q0 - Q)
