@@ -106,7 +106,8 @@ class ExperimentConfig:
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {value!r}")
         for name in ("learning_rate", "reward_alpha", "bin_width_deg", "max_step_deg", "vision_rate_hz",
-                     "goal_tolerance_deg", "stuck_seconds", "lost_after_s", "action_deg", "settle_deg", "iteration_max_s",
+                     "goal_tolerance_deg", "stuck_seconds", "lost_after_s", "action_deg", "settle_deg",
+                     "iteration_max_s",
                      "explore_margin_deg", "overshoot_margin_deg"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):

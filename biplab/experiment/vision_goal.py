@@ -1,9 +1,11 @@
-"""The walker's goal from the torso camera: render at a fixed rate, locate the target by label, remember it.
+"""The walker's goal from the torso camera: render (at a fixed rate or at each planned step), locate the target by
+label, remember it.
 
 Frames are rendered every ``1 / rate_hz`` s of simulated time (the scripted vision walk's 5 Hz), not every
 physics step, or, with ``on_plan`` (the experiment's default, ``ExperimentConfig.vision_frames = "step"``), once
 for each step the walker plans: the walker reads its goal only when it plans a step (``Walker.plans_next``), so a
-frame between two plans steers nothing (a quasi-static step lasts 3-10 s; at 2 Hz, 6-20 frames a step). The target's world position is the median of its last few detections; it is remembered when the
+frame between two plans steers nothing (a quasi-static step lasts 3-10 s; at 2 Hz, 6-20 frames a step). The
+target's world position is the median of its last few detections; it is remembered when the
 object leaves the view (it does on the final approach: the camera looks 15 deg down and sees the floor from about
 1.2 m ahead). Until the target
 has been seen, the walker is asked to search by turning in place. A reached target is moved on within a second, so

@@ -23,7 +23,8 @@ ticks that start in the same state; on the ``stuck_ticks``-th (= stuck_seconds /
 overrides its choice with the largest increment toward the goal and counts a stuck move. In execution, coming
 back to a state the episode has already left (a cycle in the lookup table), or deciding again in the state of the
 last decision with the joint moved by less than a quarter of the smallest increment (a self-loop: the action did
-not move the joint, e.g. a target clipped where the joint already is), is treated the same way (``break_cycles``). Forced ticks make no exploration draw. Transitions of forced ticks update Q like any other.
+not move the joint, e.g. a target clipped where the joint already is), is treated the same way
+(``break_cycles``). Forced ticks make no exploration draw. Transitions of forced ticks update Q like any other.
 """
 
 from __future__ import annotations
