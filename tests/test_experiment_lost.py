@@ -24,6 +24,13 @@ def test_a_target_out_of_sight_puts_the_robot_back_at_the_start_instead_of_searc
         reset(st)
 
     session._reset = watch
+    step = session._step
+
+    def bounded(st, *args):  # without the rule the stride would never end: fail instead of hanging
+        assert st.ticks * session.dt < 120.0, "the stride did not end: the lost rule did not start the walk again"
+        return step(st, *args)
+
+    session._step = bounded
     gait = session.run_stride("learn", 1)
     assert session.lost == 1 and session.falls == 0 and not gait["fell"]
     where, waited = moved[0]
