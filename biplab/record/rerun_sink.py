@@ -141,21 +141,39 @@ class RerunSink(BaseSink):
         if status == "complete":
             self._compact(run_id, self.paths[run_id])
 
+    COMPACT_WINDOW_BYTES = 64 << 20  # chunks merged a window of this much Arrow data at a time
+
     def _compact(self, run_id: str, path: pathlib.Path) -> None:
         """Rewrite a finished recording with its chunks merged across strides (Rerun's LIVE profile) and with a
-        footer: a fraction of the size, faster to open, and what ``rerun rrd verify`` accepts. The streamed file
-        is replaced only once the compacted one is whole."""
+        footer: a fraction of the size, faster to open, and what ``rerun rrd verify`` accepts. The stream is read
+        in windows of ``COMPACT_WINDOW_BYTES`` (strides arrive in time order), each merged and written before the
+        next is read, so memory stays bounded however long the run (the whole recording at once grew a 100-stride
+        session's peak memory to 1.28x a 25-stride one's). The streamed file is replaced only once the compacted
+        one is whole."""
         rr = self._rr
         tmp = path.with_name(path.name + ".compacting")
+        rec = self._open(run_id, tmp, footer=True)
         with warnings.catch_warnings():  # the stream has no footer by design (see the module doc): reading it is
             warnings.filterwarnings("ignore", message="RRD file has no footer")  # what this rewrite is for
-            store = rr.chunk.RrdReader(str(path)).stream().collect(optimize=rr.chunk.OptimizationProfile.LIVE)
-        rec = self._open(run_id, tmp, footer=True)
-        rec.send_chunks(store.stream())
+            window, size = [], 0
+            for chunk in rr.chunk.RrdReader(str(path)).stream():
+                window.append(chunk)
+                size += chunk.to_record_batch().nbytes
+                if size >= self.COMPACT_WINDOW_BYTES:
+                    self._send_merged(rec, window)
+                    window, size = [], 0
+            self._send_merged(rec, window)
         rec.flush()
         rec.disconnect()
-        del store
         os.replace(tmp, path)
+
+    def _send_merged(self, rec, chunks: list) -> None:
+        """Merge ``chunks`` (Rerun's LIVE profile) and send them to ``rec``."""
+        if chunks:
+            rr = self._rr
+            store = rr.chunk.LazyChunkStream.from_iter(chunks).collect(optimize=rr.chunk.OptimizationProfile.LIVE)
+            rec.send_chunks(store.stream())
+            rec.flush()  # the sink writes on a thread of its own: drain it before the next window is read
 
     def _close_videos(self, run_id: str | None = None) -> None:
         for (run, _), logged in self._logged.items():
