@@ -308,9 +308,9 @@ class Session:
             tr = self._observe(ep, angle, step_no, (zx, zy, zin))
             if rec is not None and d.forced:  # the agent's own rule: in execution a cycle of its lookup table (a
                 # state it had left, or one its action did not move it out of), else its dwell limit
-                rec.event(step_no, physics.data.time, f"lookup cycle broken: {ep.leg} {joint} moved toward its goal"
-                          if st.phase == "execute" else f"stuck rule moved {ep.leg} {joint} on", "INFO"
-                          if st.phase == "execute" else "WARN")
+                text, level = ((f"lookup cycle broken: {ep.leg} {joint} moved toward its goal", "INFO")
+                               if st.phase == "execute" else (f"stuck rule moved {ep.leg} {joint} on", "WARN"))
+                rec.event(step_no, physics.data.time, text, level)
             if tr.reached_goal:
                 ep.held = ep.goal
                 self._close({joint: ep}, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=False)

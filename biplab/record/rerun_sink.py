@@ -103,9 +103,7 @@ class RerunSink(BaseSink):
         rec = self._open(run.run_id, tmp)
         try:
             if path.exists():
-                with warnings.catch_warnings():  # an interrupted run's stream has no footer (the module doc)
-                    warnings.filterwarnings("ignore", message="RRD file has no footer")
-                    old = self._rr.chunk.RrdReader(str(path)).stream()
+                old = _footerless_stream(self._rr, path)
                 rec.send_chunks(c for c in old if _keep_chunk(c, ranges))
         except (RuntimeError, OSError, ValueError) as exc:  # cut mid-message by the crash: keep it aside, go on
             rec.disconnect()
@@ -153,16 +151,14 @@ class RerunSink(BaseSink):
         rr = self._rr
         tmp = path.with_name(path.name + ".compacting")
         rec = self._open(run_id, tmp, footer=True)
-        with warnings.catch_warnings():  # the stream has no footer by design (see the module doc): reading it is
-            warnings.filterwarnings("ignore", message="RRD file has no footer")  # what this rewrite is for
-            window, size = [], 0
-            for chunk in rr.chunk.RrdReader(str(path)).stream():
-                window.append(chunk)
-                size += chunk.to_record_batch().nbytes
-                if size >= self.COMPACT_WINDOW_BYTES:
-                    self._send_merged(rec, window)
-                    window, size = [], 0
-            self._send_merged(rec, window)
+        window, size = [], 0
+        for chunk in _footerless_stream(rr, path):
+            window.append(chunk)
+            size += chunk.to_record_batch().nbytes
+            if size >= self.COMPACT_WINDOW_BYTES:
+                self._send_merged(rec, window)
+                window, size = [], 0
+        self._send_merged(rec, window)
         rec.flush()
         rec.disconnect()
         os.replace(tmp, path)
@@ -507,6 +503,14 @@ def _rotate_many(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     w, u = q[..., :1], q[..., 1:]
     t = 2.0 * np.cross(u, v)
     return v + w * t + np.cross(u, t)
+
+
+def _footerless_stream(rr, path: pathlib.Path):
+    """The chunks of a recording written as a stream (no footer, by design: the module doc), without the reader's
+    warning that it has none."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="RRD file has no footer")
+        return rr.chunk.RrdReader(str(path)).stream()
 
 
 SUPPORT_DECIMALS = 3  # the support polygon's vertices are logged to the millimetre

@@ -235,9 +235,9 @@ class JointAgent:
             ep.left_states.append(ep.dwell_state)
         # execution's lookup table is deterministic: a state it has left, or a decision that did not move the
         # joint out of its state or by a quarter of the smallest increment (a self-loop), would repeat for ever
-        stalled = state == ep.dwell_state and abs(current_deg - ep.last_deg) < self._stall_deg
         cycle = (ep.phase == "execute" and self.config.break_cycles
-                 and (state in ep.left_states if state != ep.dwell_state else stalled))
+                 and (state in ep.left_states if state != ep.dwell_state
+                      else abs(current_deg - ep.last_deg) < self._stall_deg))
         ep.last_deg = float(current_deg)
         ep.dwell_ticks = ep.dwell_ticks + 1 if state == ep.dwell_state else 1
         ep.dwell_state = state

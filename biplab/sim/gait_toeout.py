@@ -790,10 +790,10 @@ class ToeOutWalker:
     step turns the heading toward the goal by at most ``max_turn_deg`` and is ``step_m`` long (half that while
     turning by more than 30 deg or when the goal is near); within ``stop_distance_m`` it stands in double support.
     The direction walked is the one nearest the goal's that passes every object in ``obstacles`` (xy, set like
-    ``goal``) nearer than the goal at least ``clearance_m`` away. With no goal and ``search`` set it walks a tight circle to the
-    left (half steps, the largest turn), looking for one; with no goal otherwise it stands. A step whose planned
-    lift-off leaves less than ``min_lift_margin_m`` is taken with the other foot if that lifts off with more. The
-    pivots and the first ``fine_start_steps`` steps after a reset are planned on a finer key grid.
+    ``goal``) nearer than the goal at least ``clearance_m`` away. With no goal and ``search`` set it walks a tight
+    circle to the left (half steps, the largest turn), looking for one; with no goal otherwise it stands. A step
+    whose planned lift-off leaves less than ``min_lift_margin_m`` is taken with the other foot if that lifts off
+    with more. The pivots and the first ``fine_start_steps`` steps after a reset are planned on a finer key grid.
     """
 
     def __init__(self, config: ToeOutWalkerConfig, control_dt: float, variant: str = "10dof") -> None:
