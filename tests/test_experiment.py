@@ -24,10 +24,30 @@ TINY = dict(strides=(2,), vision=False, seed=3)
     ("strides", (25, 0), "strides"),
     ("algorithm", "sarsa", "algorithm: unknown 'sarsa'"),
     ("joint_order", ("hip", "elbow", "ankle"), "elbow"),
+    ("physics_timestep_s", 0.003, "physics_timestep_s: .*divide the 10 ms control tick"),
+    ("physics_timestep_s", 0.005, "physics_timestep_s: .*half the soles' contact time constant"),
+    ("physics_timestep_s", 0.0, "physics_timestep_s"),
 ])
 def test_config_validation_names_the_field(field, value, match):
     with pytest.raises(ValueError, match=match):
         ExperimentConfig(**{field: value})
+
+
+def test_a_session_steps_its_physics_at_the_configured_timestep():
+    # 10 ms control ticks: 5 physics steps of 2 ms (the experiment's default) or 10 of 1 ms (biped.xml's own).
+    for timestep, n_steps in ((0.002, 5), (0.001, 10)):
+        config = ExperimentConfig(**TINY, physics_timestep_s=timestep)
+        session = loop.Session(config, 0, np.random.SeedSequence(0), "t", MemorySink())
+        assert session.physics.model.opt.timestep == timestep
+        t0 = session.physics.data.time
+        session.env.step(session.physics.joint_angle_array())
+        assert session.physics.data.time - t0 == pytest.approx(n_steps * timestep)
+
+
+def test_a_recorded_config_without_a_timestep_is_the_1_ms_it_ran_at():
+    assert ExperimentConfig().physics_timestep_s == 0.002
+    assert ExperimentConfig.from_recorded({"seed": 4}).physics_timestep_s == 0.001
+    assert ExperimentConfig.from_recorded(ExperimentConfig().to_dict()).physics_timestep_s == 0.002
 
 
 def test_config_from_toml(tmp_path):

@@ -212,6 +212,18 @@ def test_body_design_sets_hip_spacing_masses_and_soles_in_the_model():
     assert sim.load(seed=0).physics.hip_offset() == pytest.approx(body.HIP_OFFSET_Y)
 
 
+def test_the_physics_timestep_option_sets_the_model_step_and_refuses_a_bad_one():
+    env = sim.load(seed=0, timestep_s=0.002)
+    assert env.physics.model.opt.timestep == 0.002 and sim.load(seed=0).physics.model.opt.timestep == 0.001
+    assert env.control_timestep() == pytest.approx(walk_to_object.CONTROL_TIMESTEP)
+    with pytest.raises(ValueError, match="divide the 10 ms control tick"):
+        sim.load(seed=0, timestep_s=0.0015)
+    with pytest.raises(ValueError, match="half the soles' contact time constant"):
+        sim.load(seed=0, timestep_s=0.005)
+    # a softer sole (time constant 20 ms) takes a 5 ms step
+    assert sim.load(seed=0, timestep_s=0.005, design=body.Design(sole_timeconst_s=0.02)).physics.timestep() == 0.005
+
+
 def test_body_design_rejects_bad_choices_naming_the_field():
     with pytest.raises(ValueError, match="hip_offset_m"):
         body.Design(hip_offset_m=0.08)  # outside the 150 mm torso

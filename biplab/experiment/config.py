@@ -14,9 +14,11 @@ from typing import Any, Mapping
 from biplab.rl import AgentConfig, validate_joint_order
 from biplab.rl.config import ALGORITHM_NAMES, REWARD_FORMS
 from biplab.sim import body
+from biplab.sim.walk_to_object import check_timestep
 from biplab.sim.world_change import CHANGES, WorldChange  # noqa: F401  (CHANGES: read here by the study)
 
 PAPER_STRIDES = (25, 50, 75, 100)
+LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_timestep_s`` (biped.xml's)
 VISION_FRAMES = ("step", "rate")
 
 
@@ -70,6 +72,10 @@ class ExperimentConfig:
     vision_frames: str = "step"
     vision_rate_hz: float = 2.0
     variant: str = "12dof"  # the walking body (see README: the 10-DOF body cannot balance on one foot)
+    # The physics step (s): 2 ms, five a 10 ms control tick (biped.xml's own step, which python -m biplab.sim.walk
+    # keeps, is 1 ms). Side by side on the same seed the experiment falls and holds its ZMP as at 1 ms, for 17 %
+    # less CPU (README "How learning meets walking"). A run recorded before this field existed ran at 1 ms.
+    physics_timestep_s: float = 0.002
     execute: bool = True  # each session executes after learning (false: learning strides only, as the study runs)
     # A change of the world in each session (biplab.sim.world_change): "none" (the paper's world), "weak_servo" (one
     # leg's hip and knee pitch servos lose weak_servo_share of their gain and torque) or "new_goals" (the pattern
@@ -115,6 +121,10 @@ class ExperimentConfig:
         if self.vision_frames not in VISION_FRAMES:
             raise ValueError(f"vision_frames: unknown {self.vision_frames!r}; known: {', '.join(VISION_FRAMES)}")
         body.check_variant(self.variant)
+        try:
+            check_timestep(self.physics_timestep_s)
+        except ValueError as exc:
+            raise ValueError(f"physics_timestep_s: {exc}") from None
         self.agent_config("left", "hip", control_dt=0.01)  # the agents' own checks (e.g. gamma < 1)
         self._check_change()
 
@@ -178,6 +188,12 @@ class ExperimentConfig:
             if key in merged and isinstance(merged[key], list):
                 merged[key] = tuple(merged[key])
         return cls(**merged)
+
+    @classmethod
+    def from_recorded(cls, data: Mapping[str, Any]) -> "ExperimentConfig":
+        """The config of a recorded run (``runs.config``); a field added since takes the value that run had
+        (``physics_timestep_s``: ``LEGACY_TIMESTEP_S``), so that ``--resume`` goes on as it began."""
+        return cls.from_mapping({"physics_timestep_s": LEGACY_TIMESTEP_S, **dict(data)})
 
     @classmethod
     def from_toml(cls, path, **overrides) -> "ExperimentConfig":

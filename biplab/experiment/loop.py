@@ -105,7 +105,8 @@ class Session:
         n_strides = config.strides[index]
         self.config, self.n_strides, self.run_id, self.sink = config, n_strides, run_id, sink
         env_seed, *agent_seeds = seed_seq.spawn(1 + 2 * len(body.RL_JOINTS))
-        self.env = load(seed=int(env_seed.generate_state(1)[0]), variant=config.variant)
+        self.env = load(seed=int(env_seed.generate_state(1)[0]), variant=config.variant,
+                        timestep_s=config.physics_timestep_s)
         self.env.reset()
         self.physics = self.env.physics
         self.dt = self.env.control_timestep()

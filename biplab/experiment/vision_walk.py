@@ -26,7 +26,8 @@ def main(argv: list[str] | None = None) -> int:
     goal_fn = VisionGoal(rate_hz=RATE_HZ, max_roll_deg=ROLL_GATE_DEG if args.variant == "10dof" else None)
     try:
         result = walk.run(args.strides, args.seed, config=walk.walker_config(args.controllers),
-                          variant=args.variant, goal_fn=goal_fn, obstacles_fn=goal_fn.obstacles)
+                          variant=args.variant, goal_fn=goal_fn, obstacles_fn=goal_fn.obstacles,
+                          timestep_s=walk.timestep_s(args))
     except ValueError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return cli.USAGE_ERROR

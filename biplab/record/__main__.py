@@ -134,7 +134,7 @@ def _resumed(db, run_id: str):
         raise ValueError(f"--resume: no run {run_id!r} in {db.path}")
     if row["status"] == "complete":
         raise ValueError(f"--resume: run {run_id!r} is complete; there is nothing to resume")
-    config = ExperimentConfig.from_mapping(json.loads(row["config"]))
+    config = ExperimentConfig.from_recorded(json.loads(row["config"]))
     resume = db.checkpoints(run_id)
     for n, saved in resume.items():  # data only: a tampered one is refused before anything runs
         checkpoint.check(saved.state, n)

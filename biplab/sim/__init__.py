@@ -22,6 +22,7 @@ def load(task_name: str = "walk_to_object", *, seed=None, time_limit=None, envir
     factory = TASKS[task_name]
     allowed = set(inspect.signature(walk_to_object.WalkToObject.__init__).parameters) - {"self", "random"}
     allowed.add("design")  # the body's open choices (biplab.sim.body.Design), for the body study
+    allowed.add("timestep_s")  # the physics step (s), instead of biped.xml's 1 ms
     unknown = sorted(set(task_kwargs) - allowed)
     if unknown:
         raise ValueError(f"unknown option(s) for task {task_name!r}: {', '.join(unknown)}; "

@@ -116,18 +116,19 @@ def true_obstacles(physics, walker) -> list:
 
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
         max_sim_s: float | None = None, variant: str = walker_mod.DEFAULT_VARIANT, design=None,
-        obstacles_fn=None) -> dict:
+        obstacles_fn=None, timestep_s: float | None = None) -> dict:
     """Walk ``strides`` strides toward the (moving) target and return the measurements.
 
     ``goal_fn(physics, walker) -> xy or None`` supplies the goal; by default the target's true position.
     ``obstacles_fn(physics, walker) -> [xy]`` supplies the objects a walker with ``obstacles`` (the toe-out walker)
     steers around; by default the other objects' true positions (``true_obstacles``).
-    ``design`` (a ``body.Design``) replaces the body's default choices (the body study varies them).
+    ``design`` (a ``body.Design``) replaces the body's default choices (the body study varies them);
+    ``timestep_s`` the 1 ms physics step (the experiment's is 2 ms: ``ExperimentConfig.physics_timestep_s``).
     """
     if isinstance(strides, bool) or not isinstance(strides, int) or strides <= 0:
         raise ValueError(f"strides must be a positive integer, got {strides!r}")
     config = config or default_config(variant)
-    env = sim.load(seed=seed, variant=variant, design=design)
+    env = sim.load(seed=seed, variant=variant, design=design, timestep_s=timestep_s)
     env.reset()
     physics, task = env.physics, env.task  # the task judges the stops in front of the target and moves it on
     dt = env.control_timestep()
@@ -184,8 +185,15 @@ def parser(prog: str = "python -m biplab.sim.walk", description: str = __doc__.s
     p.add_argument("--controllers", default=None, metavar="NAMES",
                    help="comma-separated online controllers to switch on (default: the config's defaults; 'none' "
                         f"for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
+    p.add_argument("--timestep-ms", type=float, default=None, metavar="MS",
+                   help="physics step in ms (default 1; python -m biplab.record's experiment runs 2)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     return p
+
+
+def timestep_s(args) -> float | None:
+    """The ``--timestep-ms`` option in seconds (None: the model's own)."""
+    return None if args.timestep_ms is None else args.timestep_ms / 1000.0
 
 
 def walker_config(controller_names: str | None) -> walker_mod.WalkerConfig | None:
@@ -206,7 +214,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.vision:  # the sim never imports vision: walking on vision is the composer's command
         p.error("--vision moved to python -m biplab.experiment.vision_walk (the same options)")
     try:
-        result = run(args.strides, args.seed, config=walker_config(args.controllers), variant=args.variant)
+        result = run(args.strides, args.seed, config=walker_config(args.controllers), variant=args.variant,
+                     timestep_s=timestep_s(args))
     except ValueError as exc:
         print(f"{p.prog}: error: {exc}", file=sys.stderr)
         return cli.USAGE_ERROR

@@ -25,7 +25,7 @@ from dm_env import specs
 from biplab.sim import body, zmp
 
 _XML_PATH = os.path.join(os.path.dirname(__file__), "biped.xml")
-CONTROL_TIMESTEP = 0.01  # s: 10 physics steps of 1 ms per control tick
+CONTROL_TIMESTEP = 0.01  # s: the control tick; biped.xml's physics step is 1 ms (10 a tick), ``timestep_s`` sets another
 DEFAULT_TIME_LIMIT = float("inf")  # the scripted walk and the experiment decide when to stop
 FALL_HEIGHT = 0.55  # m: torso origin (hip line) below this counts as a fall; walking keeps it near 0.78 m
 TARGET_REACHED_M = 0.5  # m: a stop this close to the target (torso floor projection to object centre) reaches it
@@ -37,16 +37,21 @@ SUITE = containers.TaggedTasks()
 _RK4 = int(mj.mjtIntegrator.mjINT_RK4)  # as an int: comparing with the enum costs a microsecond a step
 
 
-def build_spec(variant: str = "10dof", design: body.Design | None = None) -> mj.MjSpec:
+def build_spec(variant: str = "10dof", design: body.Design | None = None,
+               timestep_s: float | None = None) -> mj.MjSpec:
     """Return the model of a body variant as a ``mujoco.MjSpec`` (MuJoCo's model-editing API).
 
     ``biped.xml`` is the paper's 10-DOF body; ``design`` (default ``body.DESIGN``) sets the choices the paper leaves
     open (hip spacing, masses, link radii). The 12-DOF variant adds an ankle roll joint, servo and angle sensor per
     leg after ankle pitch; the roll axis is the sole's long axis (the foot is mounted 10 deg toes-up).
+    ``timestep_s`` replaces ``biped.xml``'s 1 ms physics step (``check_timestep``: a whole number of steps a control
+    tick).
     """
     body.check_variant(variant)
     design = design or body.DESIGN
     spec = mj.MjSpec.from_file(_XML_PATH)
+    if timestep_s is not None:
+        spec.option.timestep = check_timestep(timestep_s, design.sole_timeconst_s)
     for leg in body.LEGS:
         side = 1.0 if leg == "left" else -1.0
         spec.body(f"{leg}_thigh").pos = [0.0, side * design.hip_offset_m, 0.0]
@@ -94,9 +99,24 @@ def get_model_and_assets(variant: str = "10dof", design: body.Design | None = No
     return build_spec(variant, design).to_xml(), {}
 
 
-def make_physics(variant: str = "10dof", design: body.Design | None = None) -> "Physics":
+def check_timestep(timestep_s: float, sole_timeconst_s: float = body.DESIGN.sole_timeconst_s) -> float:
+    """Return ``timestep_s`` (s) if it is a physics step the control tick holds a whole number of times and at most
+    half the soles' contact time constant (below that MuJoCo silently stiffens the contact); else raise
+    ValueError."""
+    n = CONTROL_TIMESTEP / timestep_s if isinstance(timestep_s, (int, float)) and timestep_s > 0 else math.nan
+    if not (math.isfinite(n) and abs(n - round(n)) < 1e-9 and round(n) >= 1):
+        raise ValueError(f"physics timestep must divide the {CONTROL_TIMESTEP * 1000:g} ms control tick into whole "
+                         f"steps, got {timestep_s!r} s")
+    if timestep_s > sole_timeconst_s / 2 + 1e-12:
+        raise ValueError(f"physics timestep must be at most half the soles' contact time constant "
+                         f"({sole_timeconst_s / 2 * 1000:g} ms), got {timestep_s!r} s")
+    return float(timestep_s)
+
+
+def make_physics(variant: str = "10dof", design: body.Design | None = None,
+                 timestep_s: float | None = None) -> "Physics":
     """Return the ``Physics`` of a body variant, compiled from its spec (no XML round trip)."""
-    return Physics.from_model(wrapper.MjModel(build_spec(variant, design).compile()))
+    return Physics.from_model(wrapper.MjModel(build_spec(variant, design, timestep_s).compile()))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -675,9 +695,11 @@ def _lowest_point(physics: Physics, geom: str) -> float:
 
 @SUITE.add("biplab")
 def walk_to_object(time_limit: float = DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None,
-                   variant: str = "10dof", design: body.Design | None = None, **task_kwargs):
-    """Return the walk-to-object environment for a body variant ("10dof", the paper's, or "12dof")."""
+                   variant: str = "10dof", design: body.Design | None = None, timestep_s: float | None = None,
+                   **task_kwargs):
+    """Return the walk-to-object environment for a body variant ("10dof", the paper's, or "12dof"); ``timestep_s``
+    replaces the 1 ms physics step."""
     task = WalkToObject(random=random, variant=variant, **task_kwargs)  # validates before building physics
-    physics = make_physics(variant, design)
+    physics = make_physics(variant, design, timestep_s)
     return control.Environment(physics, task, time_limit=time_limit, control_timestep=CONTROL_TIMESTEP,
                                **(environment_kwargs or {}))
