@@ -37,30 +37,35 @@ class SagCompensation:
         self.kp = np.array([model.actuator_gainprm[model.actuator(n).id, 0] for n in names])
         self.dof = np.array([model.jnt_dofadr[model.joint(n).id] for n in names])
         self.sole = {leg: model.site(f"{leg}_sole").id for leg in body.LEGS}
+        # A scratch data whose qvel stays zero (a fresh MjData's; nothing here writes it): the CoM velocities
+        # mj_comVel would compute from it are the zeros it already holds, so mj_rne sees no velocity terms.
         self._data = mj.MjData(model)
+        self._bias = np.empty(model.nv)
+        self._jac = {n: np.empty((6 * n, model.nv)) for n in (1, 2)}  # each leg's translational then rotational rows
+        self._w = np.empty(12)
 
     def torques(self, qpos: np.ndarray, share: dict) -> np.ndarray:
         """The joint torques (N m) that hold ``qpos`` at rest with the load split by ``share`` (leg -> weight;
         legs with 0 carry nothing)."""
         m, d = self._model, self._data
         d.qpos[:] = qpos
-        d.qvel[:] = 0.0
         # Only the stages the bias force and the sole Jacobians read (mj_forward's own calls, in its order):
-        # positions, the CoM-frame inertias and dofs, their velocities (zero), then RNE without acceleration,
-        # which is how mj_forward fills qfrc_bias. Collisions, constraints and actuation are not needed here.
+        # positions, the CoM-frame inertias and dofs, then RNE without acceleration, which is how mj_forward fills
+        # qfrc_bias. Velocities are zero (above); collisions, constraints and actuation are not needed here.
         mj.mj_kinematics(m, d)
         mj.mj_comPos(m, d)
-        mj.mj_comVel(m, d)
-        bias = np.empty(m.nv)
+        bias = self._bias
         mj.mj_rne(m, d, 0, bias)
         legs = [leg for leg in body.LEGS if share.get(leg, 0.0) > 1e-6]
         if not legs:
             return np.zeros(len(self.dof))
-        J = np.empty((6 * len(legs), m.nv))  # each leg's translational then rotational rows
+        J = self._jac[len(legs)]
         for i, leg in enumerate(legs):
             mj.mj_jacSite(m, d, J[6 * i:6 * i + 3], J[6 * i + 3:6 * i + 6], self.sole[leg])
         A = J[:, :6].T  # the floating base's rows: bias_base = A @ F
-        w = np.repeat([max(share[leg], 1e-3) for leg in legs], 6)  # weighted least norm
+        w = self._w[:6 * len(legs)]  # weighted least norm: each leg's weight on its six rows
+        for i, leg in enumerate(legs):
+            w[6 * i:6 * i + 6] = max(share[leg], 1e-3)
         wa = w[:, None] * A.T
         F = wa @ np.linalg.solve(A @ wa, bias[:6])
         return bias[self.dof] - J[:, self.dof].T @ F
