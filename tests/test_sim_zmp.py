@@ -33,6 +33,20 @@ def test_hull_and_signed_margin():
     assert zmp.signed_margin([0, 0], np.zeros((0, 2))) == float("-inf")
 
 
+def test_inside_agrees_with_the_signed_margin():
+    hull = zmp.convex_hull(np.array([[0, 0], [1, 0], [1, 1], [0, 1]]))
+    assert zmp.inside([0.5, 0.5], hull) and zmp.inside([1.0, 0.5], hull)  # within, and on an edge (margin 0)
+    assert zmp.inside([0.0, 0.0], hull)  # a vertex
+    assert not zmp.inside([1.5, 0.5], hull) and not zmp.inside([0.5, -1e-9], hull)
+    assert not zmp.inside([0.5, 0.5], hull[:2]) and not zmp.inside([0.5, 0.5], np.zeros((0, 2)))  # no area
+    assert not zmp.inside([np.nan, 0.5], hull)
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        hull = zmp.convex_hull(rng.normal(0, 0.1, size=(rng.integers(1, 9), 2)))
+        p = rng.normal(0, 0.1, size=2)
+        assert zmp.inside(p, hull) == (len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0)
+
+
 def test_static_double_stance_zmp_at_the_polygon_centre():
     """Standing still with level feet: the CoP lies under the CoM, near the middle of the feet.
 

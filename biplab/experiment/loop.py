@@ -159,7 +159,7 @@ class Session:
         hull = self.physics.support_polygon()
         if len(hull) == 0:
             return math.nan, math.nan, None, com, hull
-        return float(p[0]), float(p[1]), bool(len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0), com, hull
+        return float(p[0]), float(p[1]), zmp.inside(p, hull), com, hull
 
     def run_stride(self, phase: str, stride: int) -> dict:
         """Walk until each leg has swung once with its agents in charge; write the stride; return its gait row.

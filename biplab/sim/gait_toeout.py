@@ -657,7 +657,7 @@ class _TrialPlayback:
                 if f6[0] > 0:
                     pts.append(c.pos[:2].copy())
         hull = zmp.convex_hull(np.array(pts)) if pts else np.zeros((0, 2))
-        return len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0.0
+        return zmp.inside(p, hull)
 
     def _body_on_floor(self) -> bool:
         """Return whether anything but a foot touches the floor."""

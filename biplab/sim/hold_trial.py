@@ -49,7 +49,7 @@ def trial(steps: int, seed: int, sag: bool = True, balance: bool = True, phase_s
         prev = vel
         hull = physics.support_polygon()
         ticks += 1
-        inside += bool(len(hull) >= 3 and zmp.signed_margin(p, hull) >= 0)
+        inside += zmp.inside(p, hull)
         if ts.last():
             falls += 1
             sim_s += physics.data.time

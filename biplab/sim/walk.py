@@ -77,7 +77,7 @@ class _Measures:
         p_zmp = zmp.cart_table_zmp(com, (vel - self.prev_vel) / self.dt)
         self.prev_vel = vel
         hull = physics.support_polygon()
-        self.inside += zmp.signed_margin(p_zmp, hull) >= 0.0 if len(hull) >= 3 else 0
+        self.inside += zmp.inside(p_zmp, hull)
         pitch, roll = physics.torso_pitch_roll()
         self.pitch_sum += abs(pitch)
         self.roll_sum += abs(roll)

@@ -94,6 +94,24 @@ def signed_margin(point: np.ndarray, hull: np.ndarray) -> float:
     return distance if len(vertices) >= 3 and inside else -distance
 
 
+def inside(point: np.ndarray, hull: np.ndarray) -> bool:
+    """``signed_margin(point, hull) >= 0`` for a hull of three or more vertices (False for fewer), without the
+    distances where the point is left of every edge: the same products and differences as ``signed_margin``'s test,
+    which then returns a distance >= 0; anywhere else (outside, or a non-finite value) it asks ``signed_margin``
+    itself. The ZMP-inside ratios ask this every control tick."""
+    hull = np.asarray(hull, dtype=float).reshape(-1, 2)
+    if len(hull) < 3:
+        return False
+    p0, p1 = float(point[0]), float(point[1])
+    vertices = hull.tolist()
+    if not all(math.isfinite(v) for v in (p0, p1, *(c for xy in vertices for c in xy))):
+        return signed_margin(point, hull) >= 0
+    for (ax, ay), (bx, by) in zip(vertices, vertices[1:] + vertices[:1]):
+        if not (bx - ax) * (p1 - ay) - (by - ay) * (p0 - ax) >= 0:
+            return signed_margin(point, hull) >= 0
+    return True
+
+
 def _signed_margin_arrays(p: np.ndarray, hull: np.ndarray) -> float:
     """``signed_margin`` for two or more vertices on arrays (also for non-finite input, whose NaNs it keeps)."""
     edges = np.roll(hull, -1, axis=0) - hull
