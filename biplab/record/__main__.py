@@ -24,9 +24,11 @@ import uuid
 from biplab import cli
 
 _RUN_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
-# --jobs 0 (one process, for runs side by side) commits this many strides a transaction: DuckDB's share of a run's
-# CPU falls about threefold (a crash loses at most these, which --resume redoes)
-ONE_PROCESS_GROUP = 5
+# Where the recording shares its cores with simulation (--jobs 0: one process, as runs side by side; --jobs 2 or
+# more: a worker on every core) it commits this many strides a transaction: DuckDB's share of a run's CPU falls
+# about threefold (a crash loses at most these, which --resume redoes). --jobs 1 leaves the recording a core of its
+# own and commits every stride.
+SHARED_CORES_GROUP = 5
 
 
 def _progress(parallel: bool, stream=sys.stderr):
@@ -167,7 +169,7 @@ def _open(parser, args, config):
     except OSError as exc:
         parser.error(f"--out {str(out)!r} cannot be created: {exc.strerror or exc}")
     try:
-        db = DuckDBSink(out / "biplab.duckdb", group=1 if args.jobs else ONE_PROCESS_GROUP)
+        db = DuckDBSink(out / "biplab.duckdb", group=1 if args.jobs == 1 else SHARED_CORES_GROUP)
     except (RecordError, ValueError) as exc:
         parser.error(str(exc))
     try:
