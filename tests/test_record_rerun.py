@@ -274,3 +274,22 @@ def test_a_pose_is_logged_at_the_ticks_where_it_changes():
     assert _changed_rows(rows, np.array([0.0, 0.0])).tolist() == [2, 4, 5]  # NaN is never the same pose
     assert _changed_rows(rows, None).tolist() == [0, 2, 4, 5]  # nothing logged before: the first row too
     assert _changed_rows(rows[:2], np.array([0.0, 1.0])).tolist() == [0]
+
+
+def test_the_support_polygon_is_logged_at_the_ticks_where_it_changes_to_the_millimetre():
+    import numpy as np
+
+    from biplab.record.rerun_sink import _closed_strip, _support_changes
+
+    square = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.05], [0.0, 0.05]])
+    support = [square, square + 0.0004,  # jitter under half a millimetre: the same polygon
+               square + 0.002, np.zeros((0, 2)), np.zeros((0, 2)),  # moved 2 mm; no contact twice
+               square[:3] + 0.002, np.array([[-0.0001, 0.0], [0.1, 0.0], [0.1, 0.05]])]  # a vertex fewer; -0.0
+    polygons, rows = _support_changes(support, None)
+    assert rows.tolist() == [0, 2, 3, 5, 6]
+    assert polygons[1].tolist() == square.tolist() and polygons[6][0].tolist() == [0.0, 0.0]
+    assert str(polygons[6][0, 0]) == "0.0"  # not -0.0: equal polygons have equal bytes
+    _, rows = _support_changes(support[1:3], polygons[0])  # the first compared with the last one logged
+    assert rows.tolist() == [1]
+    strip = _closed_strip(square)
+    assert strip.shape == (5, 3) and strip[4].tolist() == [0.0, 0.0, 0.0] and strip[2].tolist() == [0.1, 0.05, 0.0]

@@ -281,16 +281,12 @@ class RerunSink(BaseSink):
             rec.send_columns(layout.ZMP, indexes=every,
                              columns=rr.Points3D.columns(positions=zmp).partition(ok.astype(np.int32)))
             rec.send_columns(layout.COM, indexes=every, columns=rr.Points3D.columns(positions=tr.com))
-            # to the millimetre: the contact points jitter by micrometres from tick to tick, which no one sees,
-            # and unrounded nearly every tick would log a new polygon
-            polygons = [np.round(np.asarray(p, dtype=float).reshape(-1, 2), SUPPORT_DECIMALS) for p in tr.support]
-            rows = _changed(polygons, last.get("support"), lambda x, y: x.shape == y.shape and np.array_equal(x, y))
+            polygons, rows = _support_changes(tr.support, last.get("support"))
             last["support"] = polygons[-1]
             if len(rows):  # a closed strip on the floor per row, none (an empty row) without contact
-                strips = [np.column_stack([polygons[i], np.zeros(len(polygons[i]))])[np.r_[:len(polygons[i]), 0]]
-                          for i in rows if len(polygons[i])]
                 rec.send_columns(layout.SUPPORT, indexes=at(rows), columns=rr.LineStrips3D.columns(
-                    strips=strips).partition([int(len(polygons[i]) > 0) for i in rows]))
+                    strips=[_closed_strip(polygons[i]) for i in rows if len(polygons[i])]).partition(
+                    [int(len(polygons[i]) > 0) for i in rows]))
         if tr.frames:
             self._log_frames(rec, tr.frames, tr.stride_index, last.setdefault("video", _Video()))
         if tr.events:
@@ -535,10 +531,26 @@ def _changed_rows(rows: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
     return np.flatnonzero(differs)
 
 
-def _changed(rows, previous, same) -> np.ndarray:
-    """The indices of ``rows`` that differ from the row before them (the first from ``previous``, None: differs)."""
-    first = previous is None or not same(rows[0], previous)
-    return np.flatnonzero([first] + [not same(rows[i], rows[i - 1]) for i in range(1, len(rows))])
+def _support_changes(support: list, previous: np.ndarray | None) -> tuple[list, np.ndarray]:
+    """The support polygons (k, 2) to the millimetre, and the indices of those that differ from the one before
+    them (the first from ``previous``, the last one logged; None: it differs). The contact points jitter by
+    micrometres from tick to tick, which no one sees, and unrounded nearly every tick would log a new polygon.
+    The vertices are rounded all at once, and a -0.0 is made 0.0, so that equal polygons have equal bytes."""
+    polygons = [np.asarray(p, dtype=float).reshape(-1, 2) for p in support]
+    flat = np.round(np.concatenate(polygons), SUPPORT_DECIMALS) + 0.0
+    ends = np.cumsum([len(p) for p in polygons]).tolist()
+    polygons = [flat[a:b] for a, b in zip([0] + ends[:-1], ends)]
+    keys = [p.tobytes() for p in polygons]  # equal bytes: equal vertex counts and values (no NaN in a hull)
+    first = previous is None or keys[0] != previous.tobytes()
+    return polygons, np.flatnonzero([first] + [keys[i] != keys[i - 1] for i in range(1, len(keys))])
+
+
+def _closed_strip(polygon: np.ndarray) -> np.ndarray:
+    """A polygon (k, 2) on the floor as a closed strip (k + 1, 3): its vertices at z = 0 and the first again."""
+    strip = np.zeros((len(polygon) + 1, 3))
+    strip[:-1, :2] = polygon
+    strip[-1, :2] = polygon[0]
+    return strip
 
 
 def _check_writable_dir(path: pathlib.Path) -> None:
