@@ -293,3 +293,29 @@ def test_the_support_polygon_is_logged_at_the_ticks_where_it_changes_to_the_mill
     assert rows.tolist() == [1]
     strip = _closed_strip(square)
     assert strip.shape == (5, 3) and strip[4].tolist() == [0.0, 0.0, 0.0] and strip[2].tolist() == [0.1, 0.05, 0.0]
+
+
+def test_compaction_merges_each_sessions_ticks_apart(tmp_path):
+    """Two sessions' strides interleaved in the stream (as ``--jobs 2`` writes them): after compaction every chunk
+    holds one session's ticks (a chunk of both has its ticks out of row order, and Rerun then skips the video's
+    keyframe batching, with a warning), and every row is still there."""
+    from biplab.record.rerun_sink import RerunSink
+
+    block = 10_000_000  # biplab.experiment.loop.STEP_BLOCK: session i numbers its ticks from i * block
+    sink, path = RerunSink(tmp_path), tmp_path / "two.rrd"
+    rec = sink._open("two", path)
+    for stride in range(20):
+        for session in (0, 1):
+            steps = session * block + stride * 10 + np.arange(10)
+            rec.send_columns("/x", indexes=[rr.TimeColumn("step", sequence=steps)],
+                             columns=rr.Scalars.columns(scalars=steps.astype(float)))
+    rec.flush()
+    rec.disconnect()
+    sink._compact("two", path)
+    rows = []
+    for chunk in rr.chunk.RrdReader(str(path)).stream().to_chunks():
+        if chunk.entity_path == "/x":
+            steps = chunk.to_record_batch().column("step").to_pylist()
+            assert len({s // block for s in steps}) == 1
+            rows += steps
+    assert sorted(rows) == sorted(s * block + k for s in (0, 1) for k in range(200))

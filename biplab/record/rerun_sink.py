@@ -32,6 +32,7 @@ from typing import Iterable
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from biplab.record import rerun_layout as layout
 from biplab.record.batch import EpisodeBatch, Rows, RunInfo, check_final_status
@@ -151,25 +152,34 @@ class RerunSink(BaseSink):
         rr = self._rr
         tmp = path.with_name(path.name + ".compacting")
         rec = self._open(run_id, tmp, footer=True)
-        window, size = [], 0
+        window, size, statics = [], 0, []
         for chunk in _footerless_stream(rr, path):
             window.append(chunk)
             size += chunk.to_record_batch().nbytes
             if size >= self.COMPACT_WINDOW_BYTES:
-                self._send_merged(rec, window)
+                self._send_merged(rec, window, statics)
                 window, size = [], 0
-        self._send_merged(rec, window)
+        self._send_merged(rec, window, statics)
         rec.flush()
         rec.disconnect()
         os.replace(tmp, path)
 
-    def _send_merged(self, rec, chunks: list) -> None:
-        """Merge ``chunks`` (Rerun's LIVE profile) and send them to ``rec``."""
-        if chunks:
-            rr = self._rr
-            store = rr.chunk.LazyChunkStream.from_iter(chunks).collect(optimize=rr.chunk.OptimizationProfile.LIVE)
-            rec.send_chunks(store.stream())
-            rec.flush()  # the sink writes on a thread of its own: drain it before the next window is read
+    def _send_merged(self, rec, chunks: list, statics: list) -> None:
+        """Merge ``chunks`` (Rerun's LIVE profile), each session's apart (``_sessions``), and send them to ``rec``.
+        ``statics``, the static chunks of the windows before, joins every merge (the optimiser reads the video's
+        codec there) and is sent once, with its own window."""
+        rr = self._rr
+
+        def merged(group):
+            return rr.chunk.LazyChunkStream.from_iter(group).collect(optimize=rr.chunk.OptimizationProfile.LIVE)
+
+        new = [c for c in chunks if c.is_static]
+        statics.extend(new)
+        if new:
+            rec.send_chunks(merged(new).stream())
+        for group in _sessions([c for c in chunks if not c.is_static]):
+            rec.send_chunks(merged(statics + group).stream().filter(is_static=False))
+        rec.flush()  # the sink writes on a thread of its own: drain it before the next window is read
 
     def _close_videos(self, run_id: str | None = None) -> None:
         for (run, _), logged in self._logged.items():
@@ -501,6 +511,32 @@ def _rotate_many(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
+SESSION_GAP_STEPS = 1_000_000  # tick numbers further apart than this belong to different sessions
+
+
+def _sessions(chunks: list) -> list[list]:
+    """``chunks`` grouped by session: those on the ``step`` timeline by their tick numbers (sessions number their
+    ticks in blocks far apart: ``biplab.experiment.loop.STEP_BLOCK``; a gap of more than ``SESSION_GAP_STEPS``
+    begins another group), the others (static, or without ``step``) together. With sessions side by side
+    (``--jobs 2``) their strides interleave in the stream; a chunk merged from two of them would have its ticks
+    out of row order, and Rerun's optimiser then skips the video's keyframe (GoP) batching, with a warning."""
+    timed, others = [], []
+    for chunk in chunks:
+        if chunk.is_static or "step" not in chunk.timeline_names or not chunk.num_rows:
+            others.append(chunk)
+            continue
+        step = chunk.to_record_batch().column("step")
+        timed.append((pc.min(step).as_py(), pc.max(step).as_py(), chunk))
+    groups, end = [], None
+    for first, last, chunk in sorted(timed, key=lambda t: t[0]):
+        if end is None or first > end + SESSION_GAP_STEPS:
+            groups.append([])
+            end = last
+        groups[-1].append(chunk)
+        end = max(end, last)
+    return [g for g in ([others] + groups) if g]
+
+
 def _footerless_stream(rr, path: pathlib.Path):
     """The chunks of a recording written as a stream (no footer, by design: the module doc), without the reader's
     warning that it has none."""
@@ -521,8 +557,8 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _changed_rows(rows: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
-    """``_changed`` of the rows of one array (T, ...) with ``np.array_equal``, vectorised: a row differs from the one
-    before it where any value does (NaN differs from NaN, as ``np.array_equal`` has it)."""
+    """The indices of the rows of one array (T, ...) that differ from the row before them (the first from
+    ``previous``, None: it differs): where any value does (NaN differs from NaN, as ``np.array_equal`` has it)."""
     rows = np.asarray(rows)
     before = np.concatenate([rows[:1] if previous is None else np.asarray(previous)[None], rows[:-1]])
     differs = (rows != before).reshape(len(rows), -1).any(axis=1)
