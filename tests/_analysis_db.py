@@ -21,7 +21,7 @@ from biplab.record.synthetic import synthetic_episode, synthetic_run
 HIP_CAP = 7
 
 
-def make_db(path, run_ids=("run-a", "run-b"), strides=(2, 3)):
+def make_db(path, run_ids=("run-a", "run-b"), strides=(2, 3), cap_reason="window"):
     with DuckDBSink(path) as sink:
         for k, run_id in enumerate(run_ids):
             sink.start_run(synthetic_run(run_id, seed=k))
@@ -46,7 +46,7 @@ def make_db(path, run_ids=("run-a", "run-b"), strides=(2, 3)):
                                 b.q_values["q"] = q
                                 if joint == "hip" and phase == "learn" and n_steps == HIP_CAP:
                                     b.episodes["reached_goal"] = [False]
-                                    b.episodes["end_reason"] = ["window"]  # a capped episode (schema v2's)
+                                    b.episodes["end_reason"] = [cap_reason]  # "window": a capped episode (v2's)
                                 sink.write_episode(b)
                                 step += n_steps
             sink.finish_run(run_id, "complete")

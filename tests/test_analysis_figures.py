@@ -101,6 +101,16 @@ def test_the_hip_cap_is_read_from_the_episodes_drawn_and_labelled(db):
     assert ms == pytest.approx(HIP_CAP * 10.0)  # 10 ms ticks
 
 
+def test_the_stuck_rule_draws_no_cap(tmp_path):
+    # the same episodes, ended by the stuck rule instead of a window: the rule moves a joint on after a time, at
+    # whatever iteration it has come to, so it bounds no curve
+    con = open_db(make_db(tmp_path / "stuck.duckdb", cap_reason="stuck"))
+    eps = figures.episodes(con, runs_frame(con))
+    assert not figures.caps(eps, figures.FIGURES["18"]) and not figures.caps(eps, figures.FIGURES["14"])
+    fig = figures.draw(eps, figures.FIGURES["18"])
+    assert not [ln for ax in _visible_axes(fig) for ln in ax.get_lines() if "cap" in ln.get_label()]
+
+
 def test_time_figures_show_simulated_time_by_default_and_wall_time_as_an_option(db):
     con = open_db(db)
     runs = runs_frame(con, ["run-a"])

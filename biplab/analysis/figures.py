@@ -145,13 +145,14 @@ def caps(eps: Episodes, spec: FigureSpec, time: str = "sim"):
     """Per stride count and joint of the figure: a cap that bounds its curve, read from the episodes, with the
     value in the figure's unit, the episodes that ended there and why. An episode that ended neither at its goal
     nor by a fall (``end_reason`` where the table has it, else not ``reached_goal`` and not ``fell``) stopped at
-    a limit; when all such episodes of a joint and session share one iteration count, that count is its cap."""
+    a limit; when all such episodes of a joint and session share one iteration count, that count is its cap.
+    ``stuck`` is no cap: the stuck rule moves the joint on after a time, at whatever iteration it has come to."""
     key = metric_key(spec, time)
     if key not in ("iterations", "time_sim"):
         return []
     df = _rows(eps, spec.phases, spec.joints)
     has_reason = df["end_reason"].notna().any()
-    cut = ~df["end_reason"].isin(["goal", "fall"]) if has_reason else ~df["reached_goal"] & ~df["fell"]
+    cut = ~df["end_reason"].isin(["goal", "fall", "stuck"]) if has_reason else ~df["reached_goal"] & ~df["fell"]
     out = []
     for (n, joint), g in df[cut].groupby(["n_strides", "joint"], sort=True):
         if g["iterations"].nunique() == 1 and (not has_reason or g["end_reason"].nunique() == 1):
