@@ -123,7 +123,8 @@ def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, 
     ``obstacles_fn(physics, walker) -> [xy]`` supplies the objects a walker with ``obstacles`` (the toe-out walker)
     steers around; by default the other objects' true positions (``true_obstacles``).
     ``design`` (a ``body.Design``) replaces the body's default choices (the body study varies them);
-    ``timestep_s`` the 1 ms physics step (the experiment's is 2 ms: ``ExperimentConfig.physics_timestep_s``).
+    ``timestep_s`` replaces the model's 1 ms physics step (the experiment's is 2 ms:
+    ``ExperimentConfig.physics_timestep_s``).
     """
     if isinstance(strides, bool) or not isinstance(strides, int) or strides <= 0:
         raise ValueError(f"strides must be a positive integer, got {strides!r}")

@@ -25,7 +25,8 @@ from dm_env import specs
 from biplab.sim import body, zmp
 
 _XML_PATH = os.path.join(os.path.dirname(__file__), "biped.xml")
-CONTROL_TIMESTEP = 0.01  # s: the control tick; biped.xml's physics step is 1 ms (10 a tick), ``timestep_s`` sets another
+CONTROL_TIMESTEP = 0.01  # s: the control tick; biped.xml's physics step is 1 ms (10 a tick); ``timestep_s`` sets
+# another (``check_timestep``)
 DEFAULT_TIME_LIMIT = float("inf")  # the scripted walk and the experiment decide when to stop
 FALL_HEIGHT = 0.55  # m: torso origin (hip line) below this counts as a fall; walking keeps it near 0.78 m
 TARGET_REACHED_M = 0.5  # m: a stop this close to the target (torso floor projection to object centre) reaches it
