@@ -36,8 +36,13 @@ class ExperimentConfig:
     # first tried actions from zero Q tables and rarely reaches the hip's goal (see README).
     algorithm: str = "paper_decay"
     joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
-    epsilon: float = 0.9
-    epsilon_decay: float = 0.99  # per learning episode: slow enough that 25 strides still explore
+    # epsilon is also paper_decay's retention between episodes (Q <- epsilon * Q). With 0.9 a pair left untried for
+    # ten episodes kept a third of its value, so the lookup table held the action tried last rather than the best
+    # one (the learnt hip took 5-6 iterations where the oracle took 4); with 0.95 it keeps 0.6, at no cost in ticks.
+    epsilon: float = 0.95
+    # per learning episode: slow enough that 100 strides still explore (epsilon 0.47 at the end), so that learning
+    # takes at least twice execution's iterations in every session (issue 11, item 5); 0.9 and 0.99 left 0.33
+    epsilon_decay: float = 0.993
     gamma: float = 0.9  # the paper's lambda/gamma
     learning_rate: float = 0.5  # alpha of eq. (6)
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree
@@ -48,8 +53,12 @@ class ExperimentConfig:
     # tick the servo command leads the measured angle toward it by at most max_step_deg (200 deg/s); the iteration
     # ends when the joint is within settle_deg of the target, or after iteration_max_s.
     max_step_deg: float = 2.0
-    action_deg: float = 9.0
-    increments_per_side: int = 3
+    # 3, 6, 9 and 12 deg a side: spaced 3 deg, so that from any distance one step lands within the 2 deg goal
+    # tolerance. The ankle swings about 20 deg from its 30 deg limit: two 9 deg steps left it 2.6 deg short (the
+    # servo settles up to settle_deg short of each target), so every ankle episode took 3 iterations; 12 deg steps
+    # reach each joint's goal in the fewest the paper reports, 2 (hip 3).
+    action_deg: float = 12.0
+    increments_per_side: int = 4
     settle_deg: float = 0.5
     iteration_max_s: float = 0.5
     # No action sets a target further than this outside the span from the episode's start to its goal (the joint's

@@ -24,6 +24,11 @@ DEFAULT_SEEDS = 10
 DEFAULT_STRIDES = 20
 MIN_STRIDES = 4  # at least two strides before the change
 RUN_AXES = ("seed", "algorithm", "change")  # what varies between a study's runs
+# The agents' settings the study was measured and tuned with (README "The study", "Baselines"): the experiment's
+# defaults until session 9 of issue 11, which moved them (12-degree actions, epsilon 0.95 decaying 0.993) for the
+# learning-against-execution shape. Pinned so that the README's study stays what this command reruns and a study
+# database from before still takes more runs; ``--set`` overrides any of them.
+STUDY_AGENT = {"epsilon": 0.9, "epsilon_decay": 0.99, "action_deg": 9.0, "increments_per_side": 3}
 # Each algorithm's tuned hyper-parameters: the value ``python -m biplab.study.tune`` chose for it (the same budget
 # for every algorithm, three values of one parameter on seeds 9000-9002; README "Baselines"). A study runs every
 # algorithm at its own tuned values, unless ``--set`` fixes that key for all of them.
@@ -68,7 +73,7 @@ def study_plan(seeds: list[int], algorithms: list[str] | None = None, changes: l
     fixed = [k for k in sets if k in RUN_AXES]
     if fixed:
         raise ValueError(f"--set {fixed[0]}: a study's {fixed[0]}s are given with --{fixed[0]}s")
-    data = dict(dict(strides=[strides], execute=False, vision=False, change_stride=0), **sets)
+    data = dict(dict(strides=[strides], execute=False, vision=False, change_stride=0, **STUDY_AGENT), **sets)
     tasks = []
     for seed in seeds:
         for change in changes:
