@@ -40,9 +40,7 @@ class ExperimentConfig:
     # ten episodes kept a third of its value, so the lookup table held the action tried last rather than the best
     # one (the learnt hip took 5-6 iterations where the oracle took 4); with 0.95 it keeps 0.6, at no cost in ticks.
     epsilon: float = 0.95
-    # per learning episode: slow enough that 100 strides still explore (epsilon 0.47 at the end), so that learning
-    # takes at least twice execution's iterations in every session (issue 11, item 5); 0.9 and 0.99 left 0.33
-    epsilon_decay: float = 0.993
+    epsilon_decay: float = 0.99  # per learning episode: slow enough that 25 strides still explore
     gamma: float = 0.9  # the paper's lambda/gamma
     learning_rate: float = 0.5  # alpha of eq. (6)
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree

@@ -64,7 +64,7 @@ class AgentConfig:
     # Exploration parameter (and, for paper_decay, the per-episode retention factor of the Q table).
     epsilon: float = 0.95
     # Per-learning-episode decay of epsilon (paper_threshold multiplies it in once, as the paper writes).
-    epsilon_decay: float = 0.993
+    epsilon_decay: float = 0.99
     # Step size of eq. (6).
     learning_rate: float = 0.5
     # Discount of eq. (6) (the paper's lambda).
