@@ -51,12 +51,8 @@ class ExperimentConfig:
     # tick the servo command leads the measured angle toward it by at most max_step_deg (200 deg/s); the iteration
     # ends when the joint is within settle_deg of the target, or after iteration_max_s.
     max_step_deg: float = 2.0
-    # 3, 6, 9 and 12 deg a side: spaced 3 deg, so that from any distance one step lands within the 2 deg goal
-    # tolerance. The ankle swings about 20 deg from its 30 deg limit: two 9 deg steps left it 2.6 deg short (the
-    # servo settles up to settle_deg short of each target), so every ankle episode took 3 iterations; 12 deg steps
-    # reach each joint's goal in the fewest the paper reports, 2 (hip 3).
-    action_deg: float = 12.0
-    increments_per_side: int = 4
+    action_deg: float = 9.0
+    increments_per_side: int = 3
     settle_deg: float = 0.5
     iteration_max_s: float = 0.5
     # No action sets a target further than this outside the span from the episode's start to its goal (the joint's

@@ -2,7 +2,7 @@
 
 The paper (section 2.2) names epsilon, learning rate, epsilon decay and discount but gives no values; the
 defaults below are the experiment's (``biplab.experiment.config.ExperimentConfig``, which a test keeps in step):
-the forgetting rule ``paper_decay``, a 10 ms control tick, 2-degree bins and goal tolerance, steps of up to 12 degrees.
+the forgetting rule ``paper_decay``, a 10 ms control tick, 2-degree bins and goal tolerance, steps of up to 9 degrees.
 The paper writes "alpha" for both the reward's rate (eq. 5) and the learning rate (eq. 6), and both
 "lambda" and "gamma" for the discount: here they are ``reward_alpha``, ``learning_rate`` and ``gamma``.
 """
@@ -54,11 +54,11 @@ class AgentConfig:
     hi_deg: float = 100.0
     bin_width_deg: float = 2.0
     # Actions: angle increments (deg), increments_per_side evenly spaced magnitudes up to max_step_deg on
-    # each side of 0. The experiment's agents step their joint's target by them (its action_deg: 3, 6, 9 and 12 deg,
+    # each side of 0. The experiment's agents step their joint's target by them (its action_deg: 3, 6 and 9 deg,
     # each landing within the 2 deg goal tolerance from its own band of distances); a servo then moves the joint
     # there at its own rate (the experiment's max_step_deg a tick).
-    max_step_deg: float = 12.0
-    increments_per_side: int = 4
+    max_step_deg: float = 9.0
+    increments_per_side: int = 3
     # Whether "hold" (increment 0) is an action; off by default, since holding never nears the goal.
     include_zero_action: bool = False
     # Exploration parameter (and, for paper_decay, the per-episode retention factor of the Q table).

@@ -25,10 +25,9 @@ DEFAULT_STRIDES = 20
 MIN_STRIDES = 4  # at least two strides before the change
 RUN_AXES = ("seed", "algorithm", "change")  # what varies between a study's runs
 # The agents' settings the study was measured and tuned with (README "The study", "Baselines"): the experiment's
-# defaults before issue 11 gave the agents 12-degree actions and epsilon 0.95 (for its learning-against-execution
-# shape). Pinned so that the README's study stays what this command reruns and a study
-# database from before still takes more runs; ``--set`` overrides any of them.
-STUDY_AGENT = {"epsilon": 0.9, "action_deg": 9.0, "increments_per_side": 3}
+# epsilon before issue 11 raised it to 0.95 (for its learning-against-execution shape). Pinned so that the README's
+# study stays what this command reruns and a study database from before still takes more runs; ``--set`` overrides.
+STUDY_AGENT = {"epsilon": 0.9}
 # Each algorithm's tuned hyper-parameters: the value ``python -m biplab.study.tune`` chose for it (the same budget
 # for every algorithm, three values of one parameter on seeds 9000-9002; README "Baselines"). A study runs every
 # algorithm at its own tuned values, unless ``--set`` fixes that key for all of them.
