@@ -36,10 +36,7 @@ class ExperimentConfig:
     # first tried actions from zero Q tables and rarely reaches the hip's goal (see README).
     algorithm: str = "paper_decay"
     joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
-    # epsilon is also paper_decay's retention between episodes (Q <- epsilon * Q). With 0.9 a pair left untried for
-    # ten episodes kept a third of its value, so the lookup table held the action tried last rather than the best
-    # one (the learnt hip took 5-6 iterations where the oracle took 4); with 0.95 it keeps 0.6, at no cost in ticks.
-    epsilon: float = 0.95
+    epsilon: float = 0.9
     epsilon_decay: float = 0.99  # per learning episode: slow enough that 25 strides still explore
     gamma: float = 0.9  # the paper's lambda/gamma
     learning_rate: float = 0.5  # alpha of eq. (6)

@@ -2,7 +2,7 @@
 
 The paper (section 2.2) names epsilon, learning rate, epsilon decay and discount but gives no values; the
 defaults below are the experiment's (``biplab.experiment.config.ExperimentConfig``, which a test keeps in step):
-the forgetting rule ``paper_decay``, a 10 ms control tick, 2-degree bins and goal tolerance, steps of up to 9 degrees.
+the forgetting rule ``paper_decay``, a 10 ms control tick, 2-degree bins and goal tolerance, steps of up to 8 degrees.
 The paper writes "alpha" for both the reward's rate (eq. 5) and the learning rate (eq. 6), and both
 "lambda" and "gamma" for the discount: here they are ``reward_alpha``, ``learning_rate`` and ``gamma``.
 """
@@ -62,7 +62,7 @@ class AgentConfig:
     # Whether "hold" (increment 0) is an action; off by default, since holding never nears the goal.
     include_zero_action: bool = False
     # Exploration parameter (and, for paper_decay, the per-episode retention factor of the Q table).
-    epsilon: float = 0.95
+    epsilon: float = 0.9
     # Per-learning-episode decay of epsilon (paper_threshold multiplies it in once, as the paper writes).
     epsilon_decay: float = 0.99
     # Step size of eq. (6).
