@@ -38,10 +38,7 @@ class ExperimentConfig:
     joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
     epsilon: float = 0.9
     epsilon_decay: float = 0.99  # per learning episode: slow enough that 25 strides still explore
-    # the paper's lambda/gamma. The learnt path has the fewest iterations only where the discount makes one more
-    # iteration cost more than the noise between two paths' values: at 0.9 (the default before 0.7) the learnt hip
-    # executed in 5-6 iterations where the oracle takes 4 on six of ten seeds (ablation seeds 51-60, 25 strides)
-    gamma: float = 0.7
+    gamma: float = 0.9  # the paper's lambda/gamma
     learning_rate: float = 0.5  # alpha of eq. (6)
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree
     reward_form: str = "abs"  # "abs" (default) or "signed" (the literal eq. 5)

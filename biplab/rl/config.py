@@ -68,7 +68,7 @@ class AgentConfig:
     # Step size of eq. (6).
     learning_rate: float = 0.5
     # Discount of eq. (6) (the paper's lambda).
-    gamma: float = 0.7
+    gamma: float = 0.9
     # Rate of eq. (5), per degree.
     reward_alpha: float = 0.1
     reward_form: str = "abs"

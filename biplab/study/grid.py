@@ -24,10 +24,6 @@ DEFAULT_SEEDS = 10
 DEFAULT_STRIDES = 20
 MIN_STRIDES = 4  # at least two strides before the change
 RUN_AXES = ("seed", "algorithm", "change")  # what varies between a study's runs
-# The agents' settings the study was measured and tuned with (README "The study", "Baselines"): the experiment's
-# discount, 0.9, before issue 11's learnt policies had it lowered to 0.7. Pinned so that the README's study stays
-# what this command reruns and a study database from before still takes more runs; ``--set gamma=...`` overrides it.
-STUDY_AGENT = {"gamma": 0.9}
 # Each algorithm's tuned hyper-parameters: the value ``python -m biplab.study.tune`` chose for it (the same budget
 # for every algorithm, three values of one parameter on seeds 9000-9002; README "Baselines"). A study runs every
 # algorithm at its own tuned values, unless ``--set`` fixes that key for all of them.
@@ -72,7 +68,7 @@ def study_plan(seeds: list[int], algorithms: list[str] | None = None, changes: l
     fixed = [k for k in sets if k in RUN_AXES]
     if fixed:
         raise ValueError(f"--set {fixed[0]}: a study's {fixed[0]}s are given with --{fixed[0]}s")
-    data = dict(dict(strides=[strides], execute=False, vision=False, change_stride=0, **STUDY_AGENT), **sets)
+    data = dict(dict(strides=[strides], execute=False, vision=False, change_stride=0), **sets)
     tasks = []
     for seed in seeds:
         for change in changes:

@@ -130,10 +130,6 @@ def main(argv: list[str] | None = None) -> int:
         make_plan(parse_seeds(args.seeds), args.algorithms, [args.strides], None, parse_set(args.set))
     except ValueError as exc:
         parser.error(str(exc).strip().splitlines()[0])
-    from biplab.study.grid import STUDY_AGENT
-
-    given = parse_set(args.set)  # the study's agent settings (the study is what the tuning is for), unless --set
-    sets = tuple(f"{k}={v}" for k, v in STUDY_AGENT.items() if k not in given) + tuple(args.set)
     out = pathlib.Path(args.out)
     rows: list[dict] = []
     for algorithm in args.algorithms:
@@ -141,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         for value in values:
             try:
                 wall = run_point(out, algorithm, key, value, args.seeds, args.strides, args.vision, args.jobs,
-                                 sets)
+                                 tuple(args.set))
                 found = score(point_dir(out, algorithm, key, value) / "biplab.duckdb", args.strides)
             except RuntimeError as exc:
                 print(f"{parser.prog}: {exc}; the same command goes on from the complete runs", file=sys.stderr)
