@@ -132,3 +132,85 @@ def test_on_plan_the_camera_renders_only_when_the_walker_plans_a_step():
     walker.plans_next = True
     goal(p, walker)
     assert goal.frames == 4
+
+
+def test_a_box_touches_the_border_when_it_reaches_any_edge_of_the_image():
+    from biplab.experiment.vision_goal import touches_border
+
+    assert not touches_border((1, 1, 319, 239), 320, 240)  # one pixel in from every edge
+    for box in ((0, 50, 40, 90), (50, 0, 90, 40), (280, 50, 320, 90), (50, 200, 90, 240)):
+        assert touches_border(box, 320, 240)
+
+
+class _Frame:
+    """Stands in for ``locate``: returns the detections it is given, one list a call."""
+
+    def __init__(self, *frames):
+        self.frames = list(frames)
+
+    def __call__(self, rgb, cam):
+        return self.frames.pop(0)
+
+
+def _detection(label, xy, bbox=(100, 100, 120, 120)):
+    from biplab.vision.detect import Detection
+
+    return Detection(label, bbox, 1.0, 2.0, 0.0, (float(xy[0]), float(xy[1]), 0.1))
+
+
+def _goal_on(monkeypatch, frames, **kwargs):
+    """A VisionGoal whose frames are ``frames`` (lists of detections), on a real environment (its target label)."""
+    import biplab.sim as sim
+    from biplab.experiment import vision_goal
+
+    env = sim.load(seed=0)
+    env.reset()
+    monkeypatch.setattr(vision_goal, "locate", _Frame(*frames))
+    return env.physics, VisionGoal(rate_hz=5.0, **kwargs)
+
+
+class _Walking:
+    standing, search = False, False
+
+
+def test_with_the_edge_gate_a_cut_box_only_starts_the_estimate(monkeypatch):
+    import biplab.sim as sim
+
+    label = sim.load(seed=0).physics.target_label()
+    cut = (100, 200, 140, 240)  # sunk out of the frame's bottom
+    frames = [[_detection(label, (3.0, 0.0), cut)], [_detection(label, (2.0, 0.0))], [_detection(label, (2.9, 0.0),
+                                                                                                   cut)]]
+    p, goal = _goal_on(monkeypatch, frames, edge_gate=True)
+    walker = _Walking()
+    assert np.allclose(goal(p, walker), (3.0, 0.0))  # no estimate yet: a cut box starts one
+    p.data.time = 0.2
+    assert np.allclose(goal(p, walker), (2.5, 0.0))  # a whole box adds: the median of 3.0 and 2.0
+    p.data.time = 0.4
+    assert np.allclose(goal(p, walker), (2.5, 0.0))  # an estimate exists: the cut box is left out
+    assert len(goal._recent) == 2
+    # Without the gate the same cut box would have counted.
+    p, plain = _goal_on(monkeypatch, [[_detection(label, (3.0, 0.0))], [_detection(label, (2.9, 0.0), cut)]])
+    plain(p, walker)
+    p.data.time = 0.2
+    assert len(plain(p, walker)) == 2 and len(plain._recent) == 2
+
+
+def test_an_object_located_at_the_targets_estimate_is_the_target_under_another_label(monkeypatch):
+    import biplab.sim as sim
+
+    label = sim.load(seed=0).physics.target_label()
+    other = next(name for name in ("red_cube", "red_ball", "blue_cube") if name != label)
+    far = next(name for name in ("green_cylinder", "blue_cube") if name not in (label, other))
+    frames = [[_detection(label, (3.0, 1.0)), _detection(other, (-2.0, 4.0))],  # the other object where it is
+              [_detection(other, (3.1, 1.1)), _detection(far, (5.0, -1.0))]]  # the target taken for it, 0.14 m off
+    p, goal = _goal_on(monkeypatch, frames)
+    walker = _Walking()
+    goal(p, walker)
+    p.data.time = 0.2
+    goal(p, walker)
+    assert np.allclose(goal.seen[other], (-2.0, 4.0))  # its memory kept where it really was seen
+    obstacles = goal.obstacles(p, walker)
+    assert len(obstacles) == 2 and not any(np.hypot(*(xy - (3.0, 1.0))) < 0.4 for xy in obstacles)
+    # Remembered before there was an estimate, such a position is still not steered around.
+    goal.seen[other] = np.array([3.2, 0.9])
+    assert not any(np.allclose(xy, (3.2, 0.9)) for xy in goal.obstacles(p, walker))

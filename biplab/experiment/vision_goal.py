@@ -14,11 +14,17 @@ taken for the target): it is forgotten and the search starts again.
 
 With ``max_roll_deg`` set, a frame whose camera is rolled further than that (the image's horizontal axis tilted
 from the floor's: the 10-DOF toe-out gait rolls the torso by 15-25 deg each way, and the located positions then
-stray by 0.1-0.16 m against 0.01-0.06 upright) adds to the target's estimate only while there is none yet.
+stray by 0.1-0.16 m against 0.01-0.06 upright) adds to the target's estimate only while there is none yet. With
+``edge_gate`` the same holds for a detection whose box touches the image's border: on the final approach the object
+sinks out of the frame's bottom, and a silhouette cut there is placed from its top edge alone (on the 10-DOF walk
+0.07-0.09 m short at 1.7-2 m, against 0.01 whole: the stops in front of the target then fell 0.51-0.53 m away).
 
 The other objects it has seen are remembered too, each where it was last located (``obstacles``: what the toe-out
 walker steers around; they stay where they are when the target moves, and are forgotten when the arena is laid
-anew after a fall).
+anew after a fall). The arena keeps its objects at least 0.8 m apart (``walk_to_object``), so an object located within
+``same_object_m`` of the target's estimate is the target under another label (a red ball whose silhouette the frame's
+edge cuts is told from the red cube by shading alone, and may be taken for it): it is neither remembered as that
+object nor steered around.
 """
 
 from __future__ import annotations
@@ -33,6 +39,13 @@ from biplab.vision import locate
 
 DEFAULT_RATE_HZ = ExperimentConfig.vision_rate_hz  # the experiment's (2 Hz); the scripted vision walk uses 5 Hz
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 320, 240
+SAME_OBJECT_M = 0.4  # half the arena's least spacing of two objects (0.8 m): nearer the target is the target
+
+
+def touches_border(bbox, width: int, height: int) -> bool:
+    """Whether a detection's box (x0, y0, x1, y1, inclusive-exclusive) reaches the edge of a width x height image."""
+    x0, y0, x1, y1 = bbox
+    return x0 <= 0 or y0 <= 0 or x1 >= width or y1 >= height
 
 
 def camera_roll_deg(camera) -> float:
@@ -49,7 +62,7 @@ class VisionGoal:
 
     def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  memory: int = 3, give_up_s: float = 3.0, max_roll_deg: float | None = None,
-                 on_plan: bool = False) -> None:
+                 on_plan: bool = False, edge_gate: bool = False, same_object_m: float = SAME_OBJECT_M) -> None:
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
         sim_camera.check_resolution(width, height)
@@ -58,6 +71,8 @@ class VisionGoal:
         self._last_frame_s = -1.0  # simulated time of the latest frame
         self.give_up_s = give_up_s
         self.max_roll_deg = max_roll_deg
+        self.edge_gate = edge_gate  # a box touching the image's border only starts an estimate
+        self.same_object_m = same_object_m
         self._standing_since: float | None = None
         self.width, self.height = width, height
         self._recent: collections.deque = collections.deque(maxlen=memory)
@@ -102,10 +117,13 @@ class VisionGoal:
             self.last_image, self.last_camera = rgb, cam
             label = physics.target_label()  # the robot knows what it looks for, not where it is
             self.last_frame = locate(rgb, cam)
+            estimate = self._estimate()
             for detection in self.last_frame:
-                self.seen[detection.label] = np.asarray(detection.position_world[:2], float)
+                xy = np.asarray(detection.position_world[:2], float)
+                if detection.label == label or not self._is_target(xy, estimate):
+                    self.seen[detection.label] = xy
             seen = [d for d in self.last_frame if d.label == label]
-            if seen and (not self._recent or self.max_roll_deg is None or camera_roll_deg(cam) <= self.max_roll_deg):
+            if seen and (not self._recent or self._trusted(seen[0], cam)):
                 self._recent.append(seen[0].position_world[:2])
                 self._median = None
                 self.detections.append((now, seen[0]))
@@ -113,12 +131,32 @@ class VisionGoal:
             walker.search = True
             return None
         walker.search = False
+        return self._estimate().copy()
+
+    def _estimate(self) -> np.ndarray | None:
+        """The target's position (xy): the median of ``_recent``, None while there is none."""
+        if not self._recent:
+            return None
         if getattr(self, "_median", None) is None:  # the estimate changes only with _recent (at most once a frame;
             # a checkpoint written before this cache existed restores no _median)
             self._median = np.median(np.array(self._recent), axis=0)
-        return self._median.copy()
+        return self._median
+
+    def _trusted(self, detection, cam) -> bool:
+        """Whether a target detection may add to an existing estimate: the camera not rolled past ``max_roll_deg``
+        and, with ``edge_gate``, the box clear of the image's border."""
+        if self.max_roll_deg is not None and camera_roll_deg(cam) > self.max_roll_deg:
+            return False
+        return not (self.edge_gate and touches_border(detection.bbox, self.width, self.height))
+
+    def _is_target(self, xy: np.ndarray, estimate: np.ndarray | None) -> bool:
+        """Whether a position lies within ``same_object_m`` of the target's estimate (so is the target)."""
+        return estimate is not None and float(np.hypot(*(xy - estimate))) < self.same_object_m
 
     def obstacles(self, physics, walker) -> list:
-        """Return where the objects other than the target were last seen (xy): ``walk.run``'s ``obstacles_fn``."""
+        """Return where the objects other than the target were last seen (xy), leaving out any within
+        ``same_object_m`` of the target's estimate (the target under another label): ``walk.run``'s
+        ``obstacles_fn``."""
         target = physics.target_label()  # the robot knows what it looks for, not where anything is
-        return [xy for label, xy in self.seen.items() if label != target]
+        estimate = self._estimate()
+        return [xy for label, xy in self.seen.items() if label != target and not self._is_target(xy, estimate)]

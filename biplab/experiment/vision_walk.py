@@ -17,13 +17,15 @@ from biplab.sim import walk
 
 RATE_HZ = 5.0  # torso-camera frames per simulated second on this walk (the experiment renders at 2 Hz)
 ROLL_GATE_DEG = 10.0  # on the 10-DOF body (its gait rolls the torso), frames rolled further only start an estimate
+# ... and so does a box the image's border cuts (its top edge alone places it 0.07-0.09 m short: VisionGoal).
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit code (2 for usage and input errors)."""
     parser = walk.parser("python -m biplab.experiment.vision_walk", __doc__.splitlines()[0])
     args = parser.parse_args(argv)
-    goal_fn = VisionGoal(rate_hz=RATE_HZ, max_roll_deg=ROLL_GATE_DEG if args.variant == "10dof" else None)
+    ten = args.variant == "10dof"
+    goal_fn = VisionGoal(rate_hz=RATE_HZ, max_roll_deg=ROLL_GATE_DEG if ten else None, edge_gate=ten)
     try:
         result = walk.run(args.strides, args.seed, config=walk.walker_config(args.controllers),
                           variant=args.variant, goal_fn=goal_fn, obstacles_fn=goal_fn.obstacles,
