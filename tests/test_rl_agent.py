@@ -15,9 +15,11 @@ R20 = math.exp(-2.0)
 
 def small(**overrides) -> AgentConfig:
     """A [0, 30] deg joint, 1-deg bins (30 states), increments [-5, -2.5, 2.5, 5], lr 0.1, gamma 0.9, tolerance
-    half a bin, a 0.02 s tick."""
+    half a bin, a 0.02 s tick, the lookup table keeping the Q table's greedy action (the "backup" rule has its own
+    tests below)."""
     base = dict(lo_deg=0.0, hi_deg=30.0, learning_rate=0.1, gamma=0.9, reward_alpha=0.1, tie_break="lowest",
-                bin_width_deg=1.0, max_step_deg=5.0, increments_per_side=2, goal_tolerance_deg=None, dt_s=0.02)
+                bin_width_deg=1.0, max_step_deg=5.0, increments_per_side=2, goal_tolerance_deg=None, dt_s=0.02,
+                lookup_values="q")
     # paper rule with epsilon = decay = 1: threshold 1, every u < 1 exploits
     base.update(algorithm="paper_threshold", epsilon=1.0, epsilon_decay=1.0)
     base.update(overrides)
@@ -46,7 +48,7 @@ def test_two_greedy_updates_by_hand():
     assert s.total_reward == pytest.approx(2 * R20, abs=1e-15)
 
 
-@pytest.mark.parametrize(("goal_value", "expected"), [("absorbing", 10.0), ("table", 1.0)])
+@pytest.mark.parametrize(("goal_value", "expected"), [("absorbing", 10.0), ("table", 1.0), ("held", 10.0)])
 def test_goal_tick_target(goal_value, expected):
     # lr 1 so Q = target. Reaching the goal exactly: r = 1. absorbing: 1 / (1 - 0.9) = 10; table: 1 + 0.9 * 0 = 1
     agent = JointAgent(small(learning_rate=1.0, goal_value=goal_value), np.random.default_rng(0))
@@ -55,6 +57,19 @@ def test_goal_tick_target(goal_value, expected):
     t = agent.observe(20.0)
     assert t.reached_goal and t.reward == 1.0
     assert t.q_value == pytest.approx(expected, abs=1e-12)
+
+
+@pytest.mark.parametrize(("goal_value", "expected"), [("absorbing", 10 * math.exp(-0.2)),
+                                                       ("held", math.exp(-0.2) + 9.0)])
+def test_a_landing_off_the_goal_is_worth_less_for_ever_only_when_absorbing(goal_value, expected):
+    # tolerance 2 deg, landing 2 deg short: r = exp(-0.2) = 0.819. absorbing: r / (1 - 0.9) = 8.19, a tenth less
+    # than an exact landing's 10 for ever; held: r now, then the held goal's 1 a tick: r + 0.9 / 0.1 = 9.82
+    agent = JointAgent(small(learning_rate=1.0, goal_value=goal_value, goal_tolerance_deg=2.0),
+                       np.random.default_rng(0))
+    agent.begin_episode(15.0, 20.0, "learn")
+    agent.act(15.0)
+    t = agent.observe(18.0)
+    assert t.reached_goal and t.q_value == pytest.approx(expected, abs=1e-12)
 
 
 def test_goal_tolerance_is_half_a_bin_by_default():
@@ -192,6 +207,37 @@ def test_lookup_table_records_greedy_after_update_and_execution_reads_it():
     s = agent.end_episode()
     assert (s.lookup_misses, s.iterations, s.explorations) == (1, 2, 0) and math.isnan(s.mean_random)
     np.testing.assert_array_equal(agent.q_table, q_before)
+
+
+def test_backup_lookup_values_by_hand_and_untouched_by_forgetting():
+    # paper_decay, epsilon 0.5: Q halves after every learning episode and half the decisions explore; the test
+    # moves the joint itself, so the values below do not depend on which action was drawn (goal 20, held goal)
+    agent = JointAgent(small(algorithm="paper_decay", epsilon=0.5, goal_value="held", lookup_values="backup"),
+                       np.random.default_rng(5))
+
+    def episode(start, landing):
+        agent.begin_episode(start, 20.0, "learn")
+        action = agent.act(start).action
+        agent.observe(landing)
+        agent.end_episode()
+        return action
+
+    a1 = episode(10.0, 15.0)  # r = exp(-0.5); nothing tried from 15 yet: L = r
+    assert agent.lookup(10) == LookupEntry(a1, 15, pytest.approx(math.exp(-0.5), abs=1e-15))
+    episode(15.0, 20.0)  # reaches the goal: r = 1, held: 1 + 0.9 / 0.1 = 10
+    assert agent.lookup(15).q_value == pytest.approx(10.0, abs=1e-12)
+    a3 = episode(10.0, 15.0)  # r + 0.9 * 10, however much Q has forgotten of state 15 by now
+    assert agent.lookup(10) == LookupEntry(a3, 15, pytest.approx(math.exp(-0.5) + 9.0, abs=1e-12))
+    assert agent.q_table[15].max() == pytest.approx(0.1 * 10.0 * 0.5 ** 2, abs=1e-12)  # lr 0.1, halved twice
+    a4 = episode(10.0, 12.0)  # another action, a worse landing: exp(-0.8), 12 untried
+    assert a4 != a3  # (this generator's draw; the test needs two actions tried in state 10)
+    assert agent.lookup(10) == LookupEntry(a3, 15, pytest.approx(math.exp(-0.5) + 9.0, abs=1e-12))
+    # the values travel in a checkpoint, and one written before they existed loads as "none tried"
+    clone = JointAgent.from_state_dict(agent.state_dict())
+    assert clone.lookup(10) == agent.lookup(10)
+    old = agent.state_dict()
+    del old["lookup_values"]
+    assert np.isnan(JointAgent.from_state_dict(old).state_dict()["lookup_values"]).all()
 
 
 def test_lookup_next_state_is_that_of_the_greedy_action():

@@ -27,9 +27,10 @@ def test_bounds_of_unit_interval_are_allowed():
     assert AgentConfig(gamma=1.0, goal_value="table").gamma == 1.0
 
 
-def test_gamma_one_with_absorbing_goal_is_rejected():
-    with pytest.raises(ValueError, match="gamma must be below 1 when goal_value is 'absorbing'"):
-        AgentConfig(gamma=1.0)
+@pytest.mark.parametrize("goal_value", ["absorbing", "held"])
+def test_gamma_one_with_an_infinite_goal_value_is_rejected(goal_value):
+    with pytest.raises(ValueError, match=f"gamma must be below 1 when goal_value is '{goal_value}'"):
+        AgentConfig(gamma=1.0, goal_value=goal_value)
 
 
 def test_unknown_algorithm_lists_known():

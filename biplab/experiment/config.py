@@ -43,6 +43,12 @@ class ExperimentConfig:
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree
     reward_form: str = "abs"  # "abs" (default) or "signed" (the literal eq. 5)
     bin_width_deg: float = 2.0  # state discretisation of a joint angle
+    # What execution's lookup table keeps (biplab.rl.config.LOOKUP_VALUES): "backup", the best tried action by its
+    # own never-forgotten values, or "q", the forgetting Q table's greedy action when the state was last updated.
+    lookup_values: str = "backup"
+    # The target of an update that reaches the goal (biplab.rl.config.GOAL_VALUES): "held", the goal's reward from
+    # then on (the loop holds a joint that has reached its goal at the goal), or "absorbing", the landing's.
+    goal_value: str = "held"
     # An agent's iteration (the paper's: an action, then the joint moves to its next stable state): the action
     # steps the joint's target by up to action_deg (increments_per_side evenly spaced magnitudes a side); each 10 ms
     # tick the servo command leads the measured angle toward it by at most max_step_deg (200 deg/s); the iteration
@@ -167,6 +173,7 @@ class ExperimentConfig:
                            epsilon=self.epsilon, epsilon_decay=self.epsilon_decay,
                            learning_rate=self.learning_rate, gamma=self.gamma, reward_alpha=self.reward_alpha,
                            reward_form=self.reward_form, goal_tolerance_deg=self.goal_tolerance_deg,
+                           lookup_values=self.lookup_values, goal_value=self.goal_value,
                            q_decay_rate=self.q_decay_rate, planning_steps=self.planning_steps, kappa=self.kappa,
                            stuck_seconds=self.stuck_seconds, dt_s=control_dt)
 

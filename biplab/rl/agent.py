@@ -10,8 +10,11 @@ it).
 Phases:
 - "learn": action by the configured algorithm; Q is updated by eq. (6) on every tick (or the algorithm's variant
   of it: per-tick decay, planning, repeated update; see ``biplab.rl.algorithms``); for each updated state
-  the lookup table stores the greedy action after the update (lowest index among ties), the next state last
-  observed after that action (-1 if that action was never taken there) and its Q value.
+  the lookup table stores its best action (lowest index among ties), the next state last observed after that
+  action (-1 if that action was never taken there) and its value: with ``lookup_values="backup"`` (the default)
+  by the lookup table's own values, which forgetting leaves alone (every learning transition backed up with rate
+  1 and the same discount and targets as the Q table; the best of the actions tried in the state), with "q" by
+  the Q table after the update.
 - "execute": the action is read from the lookup table; a state missing from it falls back to the greedy action
   of the Q table (ties per ``tie_break``) and the miss is counted. Rewards are still computed; Q, the lookup
   table and forgetting are left alone unless ``execution_updates_q`` is set. No exploration draw is made, so
@@ -44,6 +47,7 @@ from biplab.rl.core import (
     decay_toward,
     forget,
     greedy_action,
+    held_target,
     increments_of,
     policy_probability,
     q_update,
@@ -177,6 +181,8 @@ class JointAgent:
         self._lookup_action = np.full(config.n_states, -1, dtype=np.int64)
         self._lookup_next = np.full(config.n_states, -1, dtype=np.int64)
         self._lookup_q = np.full(config.n_states, np.nan)
+        # The lookup table's own values (lookup_values "backup"): NaN = never tried.
+        self._lookup_values = np.full(shape, np.nan)
         self._learning_episodes = 0
         self._episode: _Episode | None = None
 
@@ -321,6 +327,7 @@ class JointAgent:
         self._lookup_action[:] = -1
         self._lookup_next[:] = -1
         self._lookup_q[:] = np.nan
+        self._lookup_values[:] = np.nan
         self._learning_episodes = 0
         if self._episode is not None and self._episode.phase == "learn":
             self._episode.threshold = float(self.algorithm.threshold(self.config, 0))
@@ -337,6 +344,7 @@ class JointAgent:
             "lookup_action": self._lookup_action.copy(),
             "lookup_next": self._lookup_next.copy(),
             "lookup_q": self._lookup_q.copy(),
+            "lookup_values": self._lookup_values.copy(),
             "q0": self._q0.copy(),
             "model_reward": self._model_reward.copy(),
             "model_terminal": self._model_terminal.copy(),
@@ -379,22 +387,24 @@ class JointAgent:
 
     # ----- internals -------------------------------------------------------------------------------------
     def _load_model(self, state: dict[str, Any]) -> None:
-        """The initial table, Dyna-Q+'s model and the tick clock; a checkpoint written before they existed
-        gives the fresh agent's (its algorithm never used them)."""
+        """The initial table, Dyna-Q+'s model, the tick clock and the lookup table's values; a checkpoint written
+        before they existed gives the fresh agent's (its algorithm never used them)."""
         shape = self._q.shape
         self._q0 = np.array(state.get("q0", np.zeros(shape)), dtype=float)
         self._model_reward = np.array(state.get("model_reward", np.zeros(shape)), dtype=float)
         self._model_terminal = np.array(state.get("model_terminal", np.zeros(shape, dtype=bool)), dtype=bool)
         self._last_tried = np.array(state.get("last_tried", np.full(shape, -1)), dtype=np.int64)
         self._ticks = int(state.get("ticks", 0))
-        for name in ("_q0", "_model_reward", "_model_terminal", "_last_tried"):
+        self._lookup_values = np.array(state.get("lookup_values", np.full(shape, np.nan)), dtype=float)
+        for name in ("_q0", "_model_reward", "_model_terminal", "_last_tried", "_lookup_values"):
             if getattr(self, name).shape != shape:
                 raise ValueError(f"checkpoint {name[1:]} shape {getattr(self, name).shape} != {shape}")
 
     def _target(self, r: float, next_state: int, terminal: bool) -> float:
-        """The update's target: absorbing on a tick that reached the goal (goal_value "absorbing"), else eq. (6)'s."""
+        """The update's target: on a tick that reached the goal (goal_value "absorbing" or "held") that value's,
+        else eq. (6)'s."""
         if terminal:
-            return absorbing_target(r, self.config.gamma)
+            return self._terminal_target(r)
         return td_target(r, float(self._q[next_state].max()), self.config.gamma)
 
     def _learn(self, state: int, action: int, r: float, next_state: int, reached: bool, probability: float) -> None:
@@ -403,13 +413,15 @@ class JointAgent:
         self._ticks += 1
         if algorithm.decays_per_tick:
             self._q = decay_toward(self._q, self._q0, cfg.q_decay_rate)
-        terminal = reached and cfg.goal_value == "absorbing"
+        terminal = reached and cfg.goal_value != "table"
         target = self._target(r, next_state, terminal)
         if algorithm.repeats_update:
             self._q = repeated_update(self._q, state, action, target, cfg.learning_rate, probability)
         else:
             self._q = q_update(self._q, state, action, target, cfg.learning_rate)
         self._next_seen[state, action] = next_state
+        if cfg.lookup_values == "backup":
+            self._lookup_values[state, action] = self._lookup_target(r, next_state, terminal)
         self._record_lookup(state)
         if algorithm.plans:
             self._model_reward[state, action] = r
@@ -441,8 +453,25 @@ class JointAgent:
             raise RuntimeError("no open episode; call begin_episode first")
         return self._episode
 
+    def _terminal_target(self, r: float) -> float:
+        """The target of a tick that reached the goal: "absorbing" r / (1 - gamma), "held" r + gamma / (1 - gamma)."""
+        gamma = self.config.gamma
+        return held_target(r, gamma) if self.config.goal_value == "held" else absorbing_target(r, gamma)
+
+    def _lookup_target(self, r: float, next_state: int, terminal: bool) -> float:
+        """The lookup table's backup of a transition: ``_target``'s, bootstrapped from its own best tried value of
+        the next state (0 where none was tried)."""
+        if terminal:
+            return self._terminal_target(r)
+        row = self._lookup_values[next_state]
+        tried = row[~np.isnan(row)]
+        return td_target(r, float(tried.max()) if tried.size else 0.0, self.config.gamma)
+
     def _record_lookup(self, state: int) -> None:
-        best = int(np.argmax(self._q[state]))
+        values = self._q[state] if self.config.lookup_values == "q" else self._lookup_values[state]
+        if np.isnan(values).all():  # "backup": planning touched a state no real transition has (never the case)
+            return
+        best = int(np.nanargmax(values))
         self._lookup_action[state] = best
         self._lookup_next[state] = self._next_seen[state, best]
-        self._lookup_q[state] = self._q[state, best]
+        self._lookup_q[state] = values[best]

@@ -23,8 +23,19 @@ REWARD_FORMS = ("abs", "signed")
 TIE_BREAKS = ("random", "lowest")
 # What the update bootstraps from on the tick that reaches the goal (the episode ends there):
 # "absorbing": the joint holds the goal, earning this tick's reward forever: target = r / (1 - gamma);
-# "table": eq. (6) literally: target = r + gamma * max_a' Q(s_goal, a') (0 unless s_goal is visited elsewhere).
-GOAL_VALUES = ("absorbing", "table")
+# "table": eq. (6) literally: target = r + gamma * max_a' Q(s_goal, a') (0 unless s_goal is visited elsewhere);
+# "held": the joint is then held at the goal itself (the experiment's loop does so), earning the goal's reward
+#   (1) every tick after this one: target = r + gamma / (1 - gamma). Under "absorbing" a landing 2 deg off the goal
+#   is worth 0.82 of an exact one for ever, more than one iteration's discount (0.9), so the best policy takes an
+#   extra iteration to land exactly; under "held" the fewest iterations are best.
+GOAL_VALUES = ("absorbing", "table", "held")
+# What the lookup table (execution's policy) keeps for each state the learning phase updated:
+# "q": the Q table's greedy action after the update. Under forgetting (Q <- epsilon Q each episode) that is the
+#   action tried most recently there more often than the best one: a fresh update outweighs an older, decayed one.
+# "backup": the best action by the table's own values, never forgotten: every learning transition is backed up with
+#   rate 1, L(s, a) = r + gamma * max over tried a' of L(s', a') (the absorbing target at the goal), so each tried
+#   pair holds the discounted return of its latest transition and the row keeps the best tried action.
+LOOKUP_VALUES = ("q", "backup")
 
 
 def _in_unit_interval(name: str, value: float) -> None:
@@ -74,8 +85,10 @@ class AgentConfig:
     reward_form: str = "abs"
     # |goal - current| <= this (deg) counts as reached; None means half a bin.
     goal_tolerance_deg: float | None = 2.0
-    goal_value: str = "absorbing"
+    goal_value: str = "held"
     tie_break: str = "random"
+    # What execution's lookup table keeps (LOOKUP_VALUES).
+    lookup_values: str = "backup"
     # Control tick (s) of the loop driving the agent, and the longest time (s) the joint may dwell in one state.
     dt_s: float = 0.01
     stuck_seconds: float = 10.0
@@ -100,6 +113,7 @@ class AgentConfig:
         _one_of("reward_form", self.reward_form, REWARD_FORMS)
         _one_of("tie_break", self.tie_break, TIE_BREAKS)
         _one_of("goal_value", self.goal_value, GOAL_VALUES)
+        _one_of("lookup_values", self.lookup_values, LOOKUP_VALUES)
         for name in ("epsilon", "epsilon_decay", "gamma", "q_decay_rate"):
             _in_unit_interval(name, getattr(self, name))
         if not (0.0 <= self.kappa < math.inf):
@@ -119,8 +133,9 @@ class AgentConfig:
             raise ValueError(f"increments_per_side must be at least 1, got {self.increments_per_side!r}")
         if self.goal_tolerance_deg is not None and not (0.0 <= self.goal_tolerance_deg < math.inf):
             raise ValueError(f"goal_tolerance_deg must be None or >= 0, got {self.goal_tolerance_deg!r}")
-        if self.goal_value == "absorbing" and self.gamma >= 1.0:
-            raise ValueError("gamma must be below 1 when goal_value is 'absorbing' (r / (1 - gamma) is infinite)")
+        if self.goal_value != "table" and self.gamma >= 1.0:
+            raise ValueError(f"gamma must be below 1 when goal_value is {self.goal_value!r} (the goal's value "
+                             f"1 / (1 - gamma) is infinite)")
 
     @property
     def n_states(self) -> int:

@@ -65,6 +65,12 @@ def absorbing_target(reward_value: float, gamma: float) -> float:
     return reward_value / (1.0 - gamma)
 
 
+def held_target(reward_value: float, gamma: float) -> float:
+    """Target when the joint is then held at the goal itself: this tick's reward, then the goal's (1) every tick
+    after it: r + gamma + gamma^2 + ... = r + gamma / (1 - gamma)."""
+    return reward_value + gamma / (1.0 - gamma)
+
+
 def q_update(q: np.ndarray, state: int, action: int, target: float, learning_rate: float) -> np.ndarray:
     """Eq. (6) as a new table: Q(s,a) + lr * (target - Q(s,a)) at (state, action), the rest unchanged."""
     out = q.copy()
