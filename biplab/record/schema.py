@@ -221,10 +221,13 @@ LOOKUP = Table(
     (
         _RUN_ID, _N_STRIDES, _LEG, _JOINT,
         _c("state", "INTEGER", "", "visited state", minimum=0),
-        _c("action", "INTEGER", "", "greedy action after learning", minimum=0),
+        _c("action", "INTEGER", "", "execution's action in the state: the best tried one by the lookup "
+           "table's own backed-up values (config lookup_values 'backup', the default) or the Q table's greedy "
+           "one when the state was last updated ('q')", minimum=0),
         _c("next_state", "INTEGER", "", "state last reached after that action; -1 if never taken there",
            minimum=-1),
-        _c("q_value", "DOUBLE", "", "Q(state, action)"),
+        _c("q_value", "DOUBLE", "", "that action's value: its backed-up value ('backup') or Q(state, action) "
+           "when the state was last updated ('q')"),
     ),
     primary_key=("run_id", "n_strides", "leg", "joint", "state"),
 )
