@@ -50,6 +50,16 @@ def test_a_recorded_config_without_a_timestep_is_the_1_ms_it_ran_at():
     assert ExperimentConfig.from_recorded(ExperimentConfig().to_dict()).physics_timestep_s == 0.002
 
 
+def test_a_recorded_config_from_before_the_backed_up_lookup_and_steering_resumes_as_it_ran():
+    old = ExperimentConfig.from_recorded({"seed": 4})
+    assert (old.lookup_values, old.goal_value, old.obstacle_clearance_m) == ("q", "absorbing", 0.0)
+    now = ExperimentConfig.from_recorded(ExperimentConfig().to_dict())
+    assert (now.lookup_values, now.goal_value, now.obstacle_clearance_m) == ("backup", "held", 0.45)
+    assert loop.walker_config(0.0).clearance_m is None and loop.walker_config(0.45).clearance_m == 0.45
+    with pytest.raises(ValueError, match="obstacle_clearance_m must be 0 \\(off\\) or positive, got -0.1"):
+        ExperimentConfig(obstacle_clearance_m=-0.1)
+
+
 def test_config_from_toml(tmp_path):
     good = tmp_path / "good.toml"
     good.write_text('strides = [3, 4]\nalgorithm = "q_learning"\nepsilon = 0.5\n')

@@ -19,6 +19,9 @@ from biplab.sim.world_change import CHANGES, WorldChange  # noqa: F401  (CHANGES
 
 PAPER_STRIDES = (25, 50, 75, 100)
 LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_timestep_s`` (biped.xml's)
+# The value each field added since the first recorded runs had before it existed (``from_recorded``).
+LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_value": "absorbing",
+          "obstacle_clearance_m": 0.0}
 VISION_FRAMES = ("step", "rate")
 
 
@@ -68,6 +71,11 @@ class ExperimentConfig:
     # of its sight turns in place for ever. The robot is then put back at the start, in an arena laid anew, as after
     # a fall (not counted as one). A search's whole turn takes about 140 s (36 steps of 10 deg, 3.9 s each).
     lost_after_s: float = 180.0
+    # The walker steers around the other objects (where vision last saw them; on ground truth where they are),
+    # keeping each this far (m) from its walking line: an object's half-diagonal (0.14) plus a foot's centre line
+    # (0.085) and half its width (0.05) from the walking line, and 0.17 for the path's turns. 0: straight at the
+    # goal, as before (every fall of the default runs of seeds 0-5 at 3d7d826 was a foot or shank against an object).
+    obstacle_clearance_m: float = 0.45
     # The baselines' own hyper-parameters (biplab.rl.AgentConfig; each algorithm reads only its own).
     q_decay_rate: float = 0.001  # q_decay: per learning tick, Q <- Q + rate * (Q0 - Q)
     planning_steps: int = 5  # dyna_q_plus: planning updates per learning tick
@@ -124,6 +132,8 @@ class ExperimentConfig:
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be positive, got {value!r}")
+        if not (self.obstacle_clearance_m >= 0 and math.isfinite(self.obstacle_clearance_m)):
+            raise ValueError(f"obstacle_clearance_m must be 0 (off) or positive, got {self.obstacle_clearance_m!r}")
         if self.vision_frames not in VISION_FRAMES:
             raise ValueError(f"vision_frames: unknown {self.vision_frames!r}; known: {', '.join(VISION_FRAMES)}")
         body.check_variant(self.variant)
@@ -199,8 +209,8 @@ class ExperimentConfig:
     @classmethod
     def from_recorded(cls, data: Mapping[str, Any]) -> "ExperimentConfig":
         """The config of a recorded run (``runs.config``); a field added since takes the value that run had
-        (``physics_timestep_s``: ``LEGACY_TIMESTEP_S``), so that ``--resume`` goes on as it began."""
-        return cls.from_mapping({"physics_timestep_s": LEGACY_TIMESTEP_S, **dict(data)})
+        (``LEGACY``), so that ``--resume`` goes on as it began."""
+        return cls.from_mapping({**LEGACY, **dict(data)})
 
     @classmethod
     def from_toml(cls, path, **overrides) -> "ExperimentConfig":

@@ -43,7 +43,7 @@ from biplab.experiment.world import WorldSchedule
 from biplab.record import Checkpoint, EpisodeBatch, RunInfo
 from biplab.rl import JointAgent
 from biplab.rl.config import ticks_in
-from biplab.sim import body, gait, load, walker as walker_mod, zmp
+from biplab.sim import body, gait, load, steering, walker as walker_mod, zmp
 
 PHASES = ("learn", "execute")
 # Session i (0-based, in config.strides order) numbers its control ticks from i * STEP_BLOCK, so that every
@@ -111,7 +111,7 @@ class Session:
         self.physics = self.env.physics
         self.dt = self.env.control_timestep()
         self.joints = self.physics.joint_names()
-        self.walker = walker_mod.Walker(walker_config(), self.dt, config.variant)
+        self.walker = walker_mod.Walker(walker_config(config.obstacle_clearance_m), self.dt, config.variant)
         self.walker.reset(self.physics)
         self.walker.landing_wait = self._swing_owner  # a stride's step holds for its swing leg's agents
         self.agents = {}
@@ -149,6 +149,12 @@ class Session:
         if self.goal_fn is None:
             return self.physics.target_position()[:2]
         return self.goal_fn(self.physics, self.walker)
+
+    def _obstacles(self) -> list:
+        """What the walker steers around: the other objects where vision last saw them, or where they are."""
+        if self.goal_fn is None:
+            return steering.true_obstacles(self.physics)
+        return self.goal_fn.obstacles(self.physics, self.walker)
 
     def _zmp(self) -> tuple[float, float, bool | None, np.ndarray, np.ndarray]:
         """The cart-table ZMP (x, y), whether it is inside the support polygon, the CoM and the polygon."""
@@ -206,6 +212,8 @@ class Session:
     def _reference(self) -> np.ndarray:
         """The walker's joint references for this tick, toward the current goal."""
         self.walker.goal = self._goal()
+        if getattr(self.walker.config, "clearance_m", None) is not None:  # (None in an older checkpoint's walker)
+            self.walker.obstacles = self._obstacles()
         return self.walker(self.physics)
 
     def _new_step(self, st: "_Stride", ref: np.ndarray) -> bool:
@@ -547,9 +555,11 @@ _DET_COLUMNS = ("phase", "n_strides", "stride", "step", "label", "x0", "y0", "x1
                 "est_x", "est_y", "true_x", "true_y")
 
 
-def walker_config() -> walker_mod.WalkerConfig:
-    """The experiment's walker: elastic, quasi-static steps, so that a swing may last as long as its agents take."""
-    return walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static"), stance_balance=False)
+def walker_config(clearance_m: float = 0.0) -> walker_mod.WalkerConfig:
+    """The experiment's walker: elastic, quasi-static steps, so that a swing may last as long as its agents take,
+    steering ``clearance_m`` around the other objects (0: straight at the goal)."""
+    return walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static"), stance_balance=False,
+                                   clearance_m=clearance_m or None)
 
 
 def _columns(rows: list[dict], names: tuple[str, ...] | None = None) -> dict:

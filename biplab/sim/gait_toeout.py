@@ -21,7 +21,7 @@ import math
 import mujoco as mj
 import numpy as np
 
-from biplab.sim import body
+from biplab.sim import body, steering
 
 SOLE_SITES = {leg: f"{leg}_sole" for leg in body.LEGS}
 
@@ -883,26 +883,10 @@ class ToeOutWalker:
         return keys, swing, heading, length_i
 
     def clear_direction(self, origin: np.ndarray, to_goal: float, distance: float) -> float:
-        """Return the walking direction (world yaw, rad) from ``origin`` nearest ``to_goal`` (the goal's direction,
-        ``distance`` away) whose line passes each obstacle nearer than the goal (and within ``avoid_range_m``) at
-        least ``clearance_m`` away: each such obstacle blocks the directions within asin(clearance / its distance)
-        of its own (all within 90 deg once it is nearer than the clearance). Of the free directions (the goal's,
-        else the blocked cones' edges) it takes the one nearest the goal's, counting a change of heading half as
-        much, so that it keeps passing on the side it chose; with none free, the goal's."""
+        """``steering.clear_direction`` with this walker's obstacles, heading, clearance and range."""
         cfg = self.config
-        cones = []
-        for xy in self.obstacles:
-            v = np.asarray(xy[:2], float) - origin
-            d = float(np.hypot(*v))
-            if d > cfg.avoid_range_m or d > distance + cfg.clearance_m:
-                continue
-            half = math.pi / 2 if d <= cfg.clearance_m else math.asin(cfg.clearance_m / d)
-            cones.append((math.atan2(v[1], v[0]), half))
-        candidates = [to_goal] + [a + s * (h + 1e-6) for a, h in cones for s in (-1.0, 1.0)]
-        free = [c for c in candidates if all(abs(wrap(c - a)) >= h for a, h in cones)]
-        if not free:
-            return to_goal
-        return min(free, key=lambda c: abs(wrap(c - to_goal)) + 0.5 * abs(wrap(c - self._heading)))
+        return steering.clear_direction(origin, to_goal, distance, self.obstacles, self._heading, cfg.clearance_m,
+                                        cfg.avoid_range_m)
 
     def _landing(self, stance_pos: np.ndarray, heading: float, length: float, side: float) -> tuple:
         """Return the swing foot's foothold: ``length`` ahead of the stance sole along ``heading``, the stance width

@@ -18,6 +18,7 @@ import numpy as np
 import biplab.sim as sim
 from biplab import cli
 from biplab.sim import controllers, gait_toeout, walker as walker_mod, zmp
+from biplab.sim.steering import true_obstacles
 
 
 class RawStepRate:
@@ -106,12 +107,6 @@ def make_walker(config, dt: float, variant: str):
     if isinstance(config, gait_toeout.ToeOutWalkerConfig):
         return gait_toeout.ToeOutWalker(config, dt, variant)
     return walker_mod.Walker(config, dt, variant)
-
-
-def true_obstacles(physics, walker) -> list:
-    """The other objects' true floor positions (xy): what the walk steers around by default."""
-    target = physics.target_label()
-    return [xy[:2] for label, xy in physics.object_positions().items() if label != target]
 
 
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from biplab.sim import controllers, gait, stance
+from biplab.sim import controllers, gait, stance, steering
 
 # The walking body: on flat soles the 10-DOF body's hips stay over its feet and its pelvis level in double support
 # (no ankle roll, hip roll abducts only), so single support starts with the ZMP off the sole (README, "Two bodies";
@@ -39,11 +39,18 @@ class WalkerConfig:
     sag_compensation: bool = True
     foot_force: bool = True
     stance_balance: bool = True
+    # Steering around the other objects (``steering.clear_direction``): None walks straight at the goal; a distance
+    # (m) keeps each object in ``Walker.obstacles`` nearer than the goal and within ``avoid_range_m`` that far from
+    # the walking line.
+    clearance_m: float | None = None
+    avoid_range_m: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("stop_distance_m", "settle_s", "stand_s", "turn_in_place_deg"):
+        for name in ("stop_distance_m", "settle_s", "stand_s", "turn_in_place_deg", "avoid_range_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"walker.{name} must be positive, got {getattr(self, name)!r}")
+        if self.clearance_m is not None and not self.clearance_m > 0:
+            raise ValueError(f"walker.clearance_m must be None or positive, got {self.clearance_m!r}")
         if self.horizon_steps < 1:
             raise ValueError(f"walker.horizon_steps must be >= 1, got {self.horizon_steps!r}")
 
@@ -58,6 +65,7 @@ class Walker:
         self.pg = gait.PatternGenerator(config.gait, control_dt, variant)
         self.goal: np.ndarray | None = None
         self.search = False  # with no goal: turn in place (looking for one) instead of standing
+        self.obstacles: list = []  # floor xy of the objects that are not the goal (steered around: clearance_m)
         self.steps_taken = 0
         self.plan: gait.StepPlan | None = None
         # Optional callable set by the caller (the experiment loop), asked at a step's hold tick (its planned
@@ -230,8 +238,13 @@ class Walker:
             return (self._closing(feet), True) if not self._closed else ([], True)
         pos = physics.torso_position()[:2]
         delta = np.asarray(self.goal[:2]) - pos
-        bearing = gait.wrap_angle(math.atan2(delta[1], delta[0]) - heading)
-        remaining = float(np.hypot(*delta)) - cfg.stop_distance_m
+        direction, distance = math.atan2(delta[1], delta[0]), float(np.hypot(*delta))
+        clearance = getattr(cfg, "clearance_m", None)  # a walker resumed from an older checkpoint walks straight
+        if clearance is not None and self.obstacles:
+            direction = steering.clear_direction(pos, direction, distance, self.obstacles, heading, clearance,
+                                                 cfg.avoid_range_m)
+        bearing = gait.wrap_angle(direction - heading)
+        remaining = distance - cfg.stop_distance_m
         facing = abs(bearing) <= math.radians(10.0)
         if remaining <= 0.03 and (facing or remaining <= 0.0):
             return (self._closing(feet), True) if not self._closed else ([], True)
