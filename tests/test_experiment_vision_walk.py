@@ -179,15 +179,18 @@ def test_with_the_edge_gate_a_cut_box_only_starts_the_estimate(monkeypatch):
     label = sim.load(seed=0).physics.target_label()
     cut = (100, 200, 140, 240)  # sunk out of the frame's bottom
     frames = [[_detection(label, (3.0, 0.0), cut)], [_detection(label, (2.0, 0.0))], [_detection(label, (2.9, 0.0),
-                                                                                                   cut)]]
+                                                                                                   cut)],
+              [_detection(label, (2.2, 0.0))]]
     p, goal = _goal_on(monkeypatch, frames, edge_gate=True)
     walker = _Walking()
     assert np.allclose(goal(p, walker), (3.0, 0.0))  # no estimate yet: a cut box starts one
     p.data.time = 0.2
-    assert np.allclose(goal(p, walker), (2.5, 0.0))  # a whole box adds: the median of 3.0 and 2.0
+    assert np.allclose(goal(p, walker), (2.0, 0.0))  # the first whole box replaces it (not the median 2.5)
     p.data.time = 0.4
-    assert np.allclose(goal(p, walker), (2.5, 0.0))  # an estimate exists: the cut box is left out
-    assert len(goal._recent) == 2
+    assert np.allclose(goal(p, walker), (2.0, 0.0))  # an estimate exists: the cut box is left out
+    assert len(goal._recent) == 1
+    p.data.time = 0.61  # (the next frame is due 0.2 s after the last)
+    assert np.allclose(goal(p, walker), (2.1, 0.0))  # whole boxes add: the median of 2.0 and 2.2
     # Without the gate the same cut box would have counted.
     p, plain = _goal_on(monkeypatch, [[_detection(label, (3.0, 0.0))], [_detection(label, (2.9, 0.0), cut)]])
     plain(p, walker)

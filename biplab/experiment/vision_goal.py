@@ -18,6 +18,9 @@ stray by 0.1-0.16 m against 0.01-0.06 upright) adds to the target's estimate onl
 ``edge_gate`` the same holds for a detection whose box touches the image's border: on the final approach the object
 sinks out of the frame's bottom, and a silhouette cut there is placed from its top edge alone (on the 10-DOF walk
 0.07-0.09 m short at 1.7-2 m, against 0.01 whole: the stops in front of the target then fell 0.51-0.53 m away).
+Such an untrusted detection only starts an estimate, which the first trusted one replaces (a 2-pixel sliver at the
+frame's side placed seed 203's target 0.3 m off, and the median with one good detection still 0.14 m off: the
+robot stopped 0.26 m from the target and touched it).
 
 The other objects it has seen are remembered too, each where it was last located (``obstacles``: what the toe-out
 walker steers around; they stay where they are when the target moves, and are forgotten when the arena is laid
@@ -77,6 +80,7 @@ class VisionGoal:
         self.width, self.height = width, height
         self._recent: collections.deque = collections.deque(maxlen=memory)
         self._median: np.ndarray | None = None  # np.median of _recent; None after any change to it
+        self._provisional = False  # _recent holds one untrusted detection only (see reset)
         self._next_frame_s = 0.0
         self.frames = 0
         self.detections: list = []  # (sim time, Detection) of the target, for inspection
@@ -89,6 +93,7 @@ class VisionGoal:
         """Forget the target's position (it has been moved)."""
         self._recent.clear()
         self._median = None
+        self._provisional = False  # the estimate rests on an untrusted detection only (rolled, or cut by the border)
         self._next_frame_s = 0.0
         self._last_frame_s = -1.0
         self._standing_since = None
@@ -123,7 +128,11 @@ class VisionGoal:
                 if detection.label == label or not self._is_target(xy, estimate):
                     self.seen[detection.label] = xy
             seen = [d for d in self.last_frame if d.label == label]
-            if seen and (not self._recent or self._trusted(seen[0], cam)):
+            trusted = bool(seen) and self._trusted(seen[0], cam)
+            if seen and (trusted or not self._recent):
+                if trusted and getattr(self, "_provisional", False):  # (an older checkpoint has no such flag)
+                    self._recent.clear()  # the first trusted detection replaces the estimate an untrusted one began
+                self._provisional = not trusted
                 self._recent.append(seen[0].position_world[:2])
                 self._median = None
                 self.detections.append((now, seen[0]))
