@@ -217,3 +217,36 @@ def test_an_object_located_at_the_targets_estimate_is_the_target_under_another_l
     # Remembered before there was an estimate, such a position is still not steered around.
     goal.seen[other] = np.array([3.2, 0.9])
     assert not any(np.allclose(xy, (3.2, 0.9)) for xy in goal.obstacles(p, walker))
+
+
+def _scored(label, xy, score, bbox=(100, 100, 120, 120)):
+    from biplab.vision.detect import Detection
+
+    return Detection(label, bbox, score, 2.0, 0.0, (float(xy[0]), float(xy[1]), 0.1))
+
+
+def test_with_relabel_a_clearer_view_of_another_object_at_the_estimate_forgets_it(monkeypatch):
+    import biplab.sim as sim
+
+    label = sim.load(seed=0).physics.target_label()
+    other = next(name for name in ("red_cube", "red_ball", "blue_cube") if name != label)
+    cut = (100, 200, 140, 240)  # sunk out of the frame's bottom
+    frames = [[_scored(label, (6.0, 1.0), 0.2)],  # far off: a small blob taken for the target
+              [_scored(other, (6.1, 1.0), 0.15)],  # no clearer a view of it: still the target under that label
+              [_scored(other, (6.05, 1.1), 0.9, cut)],  # clearer, but cut by the border: still the target
+              [_scored(other, (6.0, 0.9), 0.6)]]  # whole and clearer: the estimate was that object
+    p, goal = _goal_on(monkeypatch, frames, relabel=True)
+    walker = _Walking()
+    for k, expect in enumerate([(6.0, 1.0), (6.0, 1.0), (6.0, 1.0)]):
+        p.data.time = 0.21 * k
+        assert np.allclose(goal(p, walker), expect) and not walker.search
+        assert other not in goal.seen  # not remembered as the other object, so not steered around
+    p.data.time = 0.63
+    assert goal(p, walker) is None and walker.search  # forgotten: the search starts again
+    assert np.allclose(goal.seen[other], (6.0, 0.9))  # remembered as what it is, and steered around now
+    assert [list(xy) for xy in goal.obstacles(p, walker)] == [[6.0, 0.9]]
+    # Without relabel (the vision walk's) the same frames keep the estimate.
+    p, plain = _goal_on(monkeypatch, [[_scored(label, (6.0, 1.0), 0.2)], [_scored(other, (6.0, 0.9), 0.6)]])
+    plain(p, walker)
+    p.data.time = 0.21
+    assert np.allclose(plain(p, walker), (6.0, 1.0)) and plain.obstacles(p, walker) == []

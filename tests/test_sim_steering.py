@@ -11,16 +11,21 @@ import biplab.sim as sim
 from biplab.sim import gait, walker as walker_mod
 
 
+def _walker(**config):
+    """The experiment's kind of walker (quasi-static steps) on the 12-DOF body at its start pose, with ``config``."""
+    env = sim.load(seed=0, variant="12dof")
+    env.reset()
+    config = walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static"), stance_balance=False, **config)
+    walker = walker_mod.Walker(config, env.control_timestep(), "12dof")
+    walker.reset(env.physics)
+    return env.physics, walker
+
+
 def _first_turn_deg(clearance_m):
     """The heading change (deg) of the first step the walker plans toward a goal 3 m straight ahead, with an object
     1.5 m ahead and 0.1 m to its left."""
-    env = sim.load(seed=0, variant="12dof")
-    env.reset()
-    physics = env.physics
-    config = walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static"), stance_balance=False,
-                                     clearance_m=clearance_m)
-    walker = walker_mod.Walker(config, env.control_timestep(), "12dof")
-    walker.reset(physics)
+    physics, walker = _walker(clearance_m=clearance_m)
+    config = walker.config
     feet = walker._feet(physics)
     heading = gait.mean_yaw(feet)
     ahead, left = np.array([math.cos(heading), math.sin(heading)]), np.array([-math.sin(heading), math.cos(heading)])
@@ -47,3 +52,49 @@ def test_the_walker_turns_away_from_an_object_on_its_line_only_with_a_clearance(
 def test_a_clearance_must_be_positive():
     with pytest.raises(ValueError, match="walker.clearance_m must be None or positive, got 0.0"):
         dataclasses.replace(walker_mod.WalkerConfig(), clearance_m=0.0)
+
+
+def _turn_at_goal(goal_clearance_m, closed=False):
+    """The walker's plan with its torso 0.42 m from the goal (its stop distance 0.40 reached within 0.03) and the
+    goal 60 deg off its heading on the next swing leg's side: a turn in place toward it; ``closed``: its feet
+    already brought side by side by a closing step (as after a reset). Returns the plan, the feet, the goal, the
+    swing leg and the heading."""
+    physics, walker = _walker(goal_clearance_m=goal_clearance_m)
+    walker._closed = closed  # mid-walk: the last step was not a closing one
+    feet = walker._feet(physics)
+    heading, leg = gait.mean_yaw(feet), walker._swing
+    bearing = math.radians(-60.0 if leg == "right" else 60.0)
+    pos = physics.torso_position()[:2]
+    walker.goal = pos + 0.42 * np.array([math.cos(heading + bearing), math.sin(heading + bearing)])
+    return walker._horizon(feet, physics), feet, walker.goal, leg, heading
+
+
+def test_at_the_goal_a_turn_that_would_land_a_foot_near_it_closes_the_feet_instead():
+    (steps, closing), feet, goal, leg, heading = _turn_at_goal(None)
+    assert steps and not closing  # no clearance: it turns in place to face the goal
+    landing = steps[0][1]
+    # a turn in place: the swing foot lands beside the stance foot (two half-widths to its side), the heading
+    # turned by the most a step may turn (15 deg) toward the goal
+    stance = feet[gait.other_leg(leg)]
+    turned = heading + math.radians(-15.0 if leg == "right" else 15.0)
+    side = -1.0 if leg == "right" else 1.0
+    width = 2.0 * 0.085  # the feet's centre lines, each 85 mm from the walking line (the shift gait's)
+    expect = (stance.x - side * width * math.sin(turned), stance.y + side * width * math.cos(turned))
+    assert (steps[0][0], landing.x, landing.y) == (leg, pytest.approx(expect[0], abs=1e-9),
+                                                   pytest.approx(expect[1], abs=1e-9))
+    near = math.hypot(expect[0] - goal[0], expect[1] - goal[1])
+    assert near < 0.42  # the swing foot lands on the goal's side, nearer it than the torso is
+    (steps, closing), *_ = _turn_at_goal(near - 0.01)  # the landing keeps the clearance: still the turn
+    assert not closing and steps[0][1].yaw == pytest.approx(turned, abs=1e-9)
+    (steps, closing), *_ = _turn_at_goal(near + 0.01)  # it would not: the feet close where they are, unturned
+    assert closing and len(steps) == 1 and steps[0][0] == leg
+    assert steps[0][1].yaw == pytest.approx(stance.yaw, abs=1e-12)
+    (steps, closing), *_ = _turn_at_goal(near + 0.01, closed=True)  # feet already closed: it stands
+    assert closing and steps == []
+    (steps, closing), *_ = _turn_at_goal(None, closed=True)  # without the rule it turns from there too
+    assert not closing and steps[0][1].yaw == pytest.approx(turned, abs=1e-9)
+
+
+def test_a_goal_clearance_must_be_positive():
+    with pytest.raises(ValueError, match="walker.goal_clearance_m must be None or positive, got -0.3"):
+        walker_mod.WalkerConfig(goal_clearance_m=-0.3)

@@ -21,7 +21,8 @@ PAPER_STRIDES = (25, 50, 75, 100)
 LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_timestep_s`` (biped.xml's)
 # The value each field added since the first recorded runs had before it existed (``from_recorded``).
 LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_value": "absorbing",
-          "obstacle_clearance_m": 0.0}
+          "obstacle_clearance_m": 0.0, "target_clearance_m": 0.0,
+          "vision_relabel": False}
 VISION_FRAMES = ("step", "rate")
 
 
@@ -76,6 +77,11 @@ class ExperimentConfig:
     # (0.085) and half its width (0.05) from the walking line, and 0.17 for the path's turns. 0: straight at the
     # goal, as before (every fall of the default runs of seeds 0-5 at 3d7d826 was a foot or shank against an object).
     obstacle_clearance_m: float = 0.45
+    # At the target, a turn in place to face it that would land an ankle nearer its centre than this (m) closes the
+    # feet instead and stops there (``walker.WalkerConfig.goal_clearance_m``): the swing after such a landing swept
+    # the other shank into the target (seed 2's execution fall at 41a3655, the landing 0.27 m from the cylinder's
+    # centre, the torso 0.41). 0: always face it, as before.
+    target_clearance_m: float = 0.30
     # The baselines' own hyper-parameters (biplab.rl.AgentConfig; each algorithm reads only its own).
     q_decay_rate: float = 0.001  # q_decay: per learning tick, Q <- Q + rate * (Q0 - Q)
     planning_steps: int = 5  # dyna_q_plus: planning updates per learning tick
@@ -85,6 +91,10 @@ class ExperimentConfig:
     # biplab.experiment.vision_goal), or "rate", vision_rate_hz frames per simulated second.
     vision_frames: str = "step"
     vision_rate_hz: float = 2.0
+    # An object seen whole at the target's estimate, under another label and more clearly than the target was, means
+    # the estimate was that object (``VisionGoal(relabel=True)``): forgotten, the search starts again. False: such
+    # an object is the target under another label, as before.
+    vision_relabel: bool = True
     variant: str = "12dof"  # the walking body (see README: the 10-DOF body cannot balance on one foot)
     # The physics step (s): 2 ms, five a 10 ms control tick (biped.xml's own step, which python -m biplab.sim.walk
     # keeps, is 1 ms). Side by side on the same seed the experiment falls and holds its ZMP as at 1 ms, for 17 %
@@ -132,8 +142,10 @@ class ExperimentConfig:
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be positive, got {value!r}")
-        if not (self.obstacle_clearance_m >= 0 and math.isfinite(self.obstacle_clearance_m)):
-            raise ValueError(f"obstacle_clearance_m must be 0 (off) or positive, got {self.obstacle_clearance_m!r}")
+        for name in ("obstacle_clearance_m", "target_clearance_m"):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be 0 (off) or positive, got {value!r}")
         if self.vision_frames not in VISION_FRAMES:
             raise ValueError(f"vision_frames: unknown {self.vision_frames!r}; known: {', '.join(VISION_FRAMES)}")
         body.check_variant(self.variant)
@@ -145,8 +157,9 @@ class ExperimentConfig:
         self._check_change()
 
     def _check_change(self) -> None:
-        if not isinstance(self.execute, bool):
-            raise ValueError(f"execute must be true or false, got {self.execute!r}")
+        for name in ("execute", "vision_relabel"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         self.world_change()  # its own checks (a known change, its share, leg and scale)
         k = self.change_stride
         if isinstance(k, bool) or not isinstance(k, int) or k < 0:

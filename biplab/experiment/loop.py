@@ -111,15 +111,16 @@ class Session:
         self.physics = self.env.physics
         self.dt = self.env.control_timestep()
         self.joints = self.physics.joint_names()
-        self.walker = walker_mod.Walker(walker_config(config.obstacle_clearance_m), self.dt, config.variant)
+        self.walker = walker_mod.Walker(walker_config(config.obstacle_clearance_m, config.target_clearance_m),
+                                         self.dt, config.variant)
         self.walker.reset(self.physics)
         self.walker.landing_wait = self._swing_owner  # a stride's step holds for its swing leg's agents
         self.agents = {}
         for (leg, joint), ss in zip(((leg, joint) for leg in body.LEGS for joint in body.RL_JOINTS), agent_seeds):
             self.agents[(leg, joint)] = JointAgent(config.agent_config(leg, joint, self.dt),
                                                    np.random.default_rng(ss), name=f"{leg}_{joint}")
-        self.goal_fn = VisionGoal(rate_hz=config.vision_rate_hz, on_plan=config.vision_frames == "step") \
-            if config.vision else None
+        self.goal_fn = VisionGoal(rate_hz=config.vision_rate_hz, on_plan=config.vision_frames == "step",
+                                  relabel=config.vision_relabel) if config.vision else None
         self.task = self.env.task  # it judges the stops in front of the target and moves it on
         self.step = index * STEP_BLOCK  # the next control tick's number (steps.step)
         self.stride_base = 2 * sum(config.strides[:index])  # strides of the sessions before, for the stride timeline
@@ -555,11 +556,12 @@ _DET_COLUMNS = ("phase", "n_strides", "stride", "step", "label", "x0", "y0", "x1
                 "est_x", "est_y", "true_x", "true_y")
 
 
-def walker_config(clearance_m: float = 0.0) -> walker_mod.WalkerConfig:
+def walker_config(clearance_m: float = 0.0, goal_clearance_m: float = 0.0) -> walker_mod.WalkerConfig:
     """The experiment's walker: elastic, quasi-static steps, so that a swing may last as long as its agents take,
-    steering ``clearance_m`` around the other objects (0: straight at the goal)."""
+    steering ``clearance_m`` around the other objects (0: straight at the goal), and at the goal closing its feet
+    rather than landing a turning step within ``goal_clearance_m`` of it (0: always turning to face it)."""
     return walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static"), stance_balance=False,
-                                   clearance_m=clearance_m or None)
+                                   clearance_m=clearance_m or None, goal_clearance_m=goal_clearance_m or None)
 
 
 def _columns(rows: list[dict], names: tuple[str, ...] | None = None) -> dict:

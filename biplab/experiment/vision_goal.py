@@ -27,7 +27,12 @@ walker steers around; they stay where they are when the target moves, and are fo
 anew after a fall). The arena keeps its objects at least 0.8 m apart (``walk_to_object``), so an object located within
 ``same_object_m`` of the target's estimate is the target under another label (a red ball whose silhouette the frame's
 edge cuts is told from the red cube by shading alone, and may be taken for it): it is neither remembered as that
-object nor steered around.
+object nor steered around. With ``relabel`` (the experiment's), that holds only for a view no clearer than the
+target's: an object at the estimate seen whole (its box clear of the border) with a higher score than every target
+detection behind the estimate means that the estimate was that object, taken for the target from afar; the
+estimate is forgotten and the search starts again (in the default runs at 41a3655 the red ball, labelled red_cube
+10-18 m away, drew the robot across the arena, where it stood beside the ball and kicked it while searching: the
+execution falls of seeds 1, 5 and 9).
 """
 
 from __future__ import annotations
@@ -65,7 +70,8 @@ class VisionGoal:
 
     def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  memory: int = 3, give_up_s: float = 3.0, max_roll_deg: float | None = None,
-                 on_plan: bool = False, edge_gate: bool = False, same_object_m: float = SAME_OBJECT_M) -> None:
+                 on_plan: bool = False, edge_gate: bool = False, same_object_m: float = SAME_OBJECT_M,
+                 relabel: bool = False) -> None:
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
         sim_camera.check_resolution(width, height)
@@ -76,6 +82,8 @@ class VisionGoal:
         self.max_roll_deg = max_roll_deg
         self.edge_gate = edge_gate  # a box touching the image's border only starts an estimate
         self.same_object_m = same_object_m
+        self.relabel = relabel  # a clearer view of another object at the estimate forgets the estimate
+        self._best_score = 0.0  # the highest score of the target detections in _recent
         self._standing_since: float | None = None
         self.width, self.height = width, height
         self._recent: collections.deque = collections.deque(maxlen=memory)
@@ -91,8 +99,7 @@ class VisionGoal:
 
     def reset(self) -> None:
         """Forget the target's position (it has been moved)."""
-        self._recent.clear()
-        self._median = None
+        self._forget()
         self._provisional = False  # the estimate rests on an untrusted detection only (rolled, or cut by the border)
         self._next_frame_s = 0.0
         self._last_frame_s = -1.0
@@ -110,8 +117,7 @@ class VisionGoal:
         if walker.standing and self._recent:
             self._standing_since = now if self._standing_since is None else self._standing_since
             if now - self._standing_since > self.give_up_s:  # nothing was reached here: a wrong estimate
-                self._recent.clear()
-                self._median = None
+                self._forget()
                 self._standing_since = None
         else:
             self._standing_since = None
@@ -125,15 +131,19 @@ class VisionGoal:
             estimate = self._estimate()
             for detection in self.last_frame:
                 xy = np.asarray(detection.position_world[:2], float)
+                if detection.label != label and self._overrules(detection, xy, estimate):
+                    self._forget()  # the estimate was this object, taken for the target
+                    estimate = None
                 if detection.label == label or not self._is_target(xy, estimate):
                     self.seen[detection.label] = xy
             seen = [d for d in self.last_frame if d.label == label]
             trusted = bool(seen) and self._trusted(seen[0], cam)
             if seen and (trusted or not self._recent):
                 if trusted and getattr(self, "_provisional", False):  # (an older checkpoint has no such flag)
-                    self._recent.clear()  # the first trusted detection replaces the estimate an untrusted one began
+                    self._forget()  # the first trusted detection replaces the estimate an untrusted one began
                 self._provisional = not trusted
                 self._recent.append(seen[0].position_world[:2])
+                self._best_score = max(getattr(self, "_best_score", 0.0), float(seen[0].score))
                 self._median = None
                 self.detections.append((now, seen[0]))
         if not self._recent:
@@ -141,6 +151,19 @@ class VisionGoal:
             return None
         walker.search = False
         return self._estimate().copy()
+
+    def _forget(self) -> None:
+        """Drop the target's estimate (the detections behind it)."""
+        self._recent.clear()
+        self._median = None
+        self._best_score = 0.0
+
+    def _overrules(self, detection, xy: np.ndarray, estimate: np.ndarray | None) -> bool:
+        """With ``relabel``: whether a detection of another label at the target's estimate is a clearer view
+        (whole, a higher score than the target's detections behind it) than those that made it."""
+        return (getattr(self, "relabel", False) and self._is_target(xy, estimate)
+                and not touches_border(detection.bbox, self.width, self.height)
+                and float(detection.score) > getattr(self, "_best_score", 0.0))
 
     def _estimate(self) -> np.ndarray | None:
         """The target's position (xy): the median of ``_recent``, None while there is none."""

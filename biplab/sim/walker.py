@@ -44,13 +44,18 @@ class WalkerConfig:
     # the walking line.
     clearance_m: float | None = None
     avoid_range_m: float = 2.0
+    # At the goal (its stop distance reached) a goal off the heading is faced by turning in place; a turning step
+    # that would land an ankle nearer the goal than ``goal_clearance_m`` (m) closes the feet instead, so that the
+    # next swing does not sweep a shank into the object. None: always face it.
+    goal_clearance_m: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("stop_distance_m", "settle_s", "stand_s", "turn_in_place_deg", "avoid_range_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"walker.{name} must be positive, got {getattr(self, name)!r}")
-        if self.clearance_m is not None and not self.clearance_m > 0:
-            raise ValueError(f"walker.clearance_m must be None or positive, got {self.clearance_m!r}")
+        for name in ("clearance_m", "goal_clearance_m"):
+            if getattr(self, name) is not None and not getattr(self, name) > 0:
+                raise ValueError(f"walker.{name} must be None or positive, got {getattr(self, name)!r}")
         if self.horizon_steps < 1:
             raise ValueError(f"walker.horizon_steps must be >= 1, got {self.horizon_steps!r}")
 
@@ -248,6 +253,7 @@ class Walker:
         facing = abs(bearing) <= math.radians(10.0)
         if remaining <= 0.03 and (facing or remaining <= 0.0):
             return (self._closing(feet), True) if not self._closed else ([], True)
+        at_goal = remaining <= 0.03
         steps, leg, feet_h, length_prev = [], self._swing, dict(feet), self._length
         for _ in range(cfg.horizon_steps):
             if remaining <= 0.03 and abs(bearing) <= math.radians(10.0):
@@ -267,12 +273,20 @@ class Walker:
             remaining -= length
             length_prev = length
             leg = gait.other_leg(leg)
+        near = getattr(cfg, "goal_clearance_m", None)  # a walker resumed from an older checkpoint always turns
+        if at_goal and near is not None and _goal_distance(steps[0][1], self.goal) < near:
+            return (self._closing(feet), True) if not self._closed else ([], True)
         return steps, False
 
     def _closing(self, feet: dict) -> list[tuple[str, gait.Foot]]:
         """Return the step that brings the feet side by side (then the robot stands)."""
         stance = feet[gait.other_leg(self._swing)]
         return [(self._swing, self.pg.foothold(stance, self._swing, stance.yaw, 0.0))]
+
+
+def _goal_distance(foot: gait.Foot, goal) -> float:
+    """Floor distance from a foothold's ankle to the goal (m)."""
+    return float(math.hypot(foot.x - goal[0], foot.y - goal[1]))
 
 
 def _step_length(feet: dict, step: tuple[str, gait.Foot]) -> float:
