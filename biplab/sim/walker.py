@@ -274,7 +274,7 @@ class Walker:
             length_prev = length
             leg = gait.other_leg(leg)
         near = getattr(cfg, "goal_clearance_m", None)  # a walker resumed from an older checkpoint always turns
-        if at_goal and near is not None and _goal_distance(steps[0][1], self.goal) < near:
+        if at_goal and near is not None and math.dist((steps[0][1].x, steps[0][1].y), self.goal[:2]) < near:
             return (self._closing(feet), True) if not self._closed else ([], True)
         return steps, False
 
@@ -282,11 +282,6 @@ class Walker:
         """Return the step that brings the feet side by side (then the robot stands)."""
         stance = feet[gait.other_leg(self._swing)]
         return [(self._swing, self.pg.foothold(stance, self._swing, stance.yaw, 0.0))]
-
-
-def _goal_distance(foot: gait.Foot, goal) -> float:
-    """Floor distance from a foothold's ankle to the goal (m)."""
-    return float(math.hypot(foot.x - goal[0], foot.y - goal[1]))
 
 
 def _step_length(feet: dict, step: tuple[str, gait.Foot]) -> float:
