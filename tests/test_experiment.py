@@ -57,6 +57,7 @@ def test_a_recorded_config_from_before_the_backed_up_lookup_and_steering_resumes
     assert (now.lookup_values, now.goal_value, now.obstacle_clearance_m) == ("backup", "held", 0.45)
     assert (old.target_clearance_m, now.target_clearance_m) == (0.0, 0.30)
     assert (old.vision_relabel, now.vision_relabel) == (False, True)
+    assert (old.vision_keep_clearer, now.vision_keep_clearer) == (False, True)
     assert loop.walker_config(0.45, 0.0).goal_clearance_m is None
     assert loop.walker_config(0.45, 0.3).goal_clearance_m == 0.3
     assert loop.walker_config(0.0).clearance_m is None and loop.walker_config(0.45).clearance_m == 0.45

@@ -250,3 +250,32 @@ def test_with_relabel_a_clearer_view_of_another_object_at_the_estimate_forgets_i
     plain(p, walker)
     p.data.time = 0.21
     assert np.allclose(plain(p, walker), (6.0, 1.0)) and plain.obstacles(p, walker) == []
+
+
+def test_with_keep_clearer_fainter_target_views_elsewhere_leave_the_estimate(monkeypatch):
+    import biplab.sim as sim
+
+    label = sim.load(seed=0).physics.target_label()
+    far = [[_scored(label, (20.0, 5.0), 0.1)], [_scored(label, (20.1, 5.0), 0.12)]]  # a far blob taken for it
+    frames = [[_scored(label, (3.0, 1.0), 0.8)], *far,
+              [_scored(label, (3.2, 1.0), 0.3)],  # fainter but at the estimate: it adds
+              [_scored(label, (9.0, 2.0), 0.9)]]  # clearer, elsewhere: it adds
+    p, goal = _goal_on(monkeypatch, frames, keep_clearer=True)
+    walker = _Walking()
+    # (3, 1); the two far frames leave it; the median of (3, 1) and (3.2, 1); of (3, 1), (3.2, 1) and (9, 2).
+    for k, expect in enumerate([(3.0, 1.0), (3.0, 1.0), (3.0, 1.0), (3.1, 1.0), (3.2, 1.0)]):
+        p.data.time = 0.21 * k
+        assert np.allclose(goal(p, walker), expect)
+    assert len(goal._recent) == 3
+    # Without it (the vision walk's) the two far frames carry the median of three there.
+    p, plain = _goal_on(monkeypatch, [frames[0], *far])
+    for k, expect in enumerate([(3.0, 1.0), (11.5, 3.0), (20.0, 5.0)]):
+        p.data.time = 0.21 * k
+        assert np.allclose(plain(p, walker), expect)
+    # An untrusted (cut) estimate is not held: the next detection, wherever it is, replaces or joins it.
+    cut = (100, 200, 140, 240)
+    p, gated = _goal_on(monkeypatch, [[_scored(label, (3.0, 1.0), 0.8, cut)], far[0]], keep_clearer=True,
+                        edge_gate=True)
+    gated(p, walker)
+    p.data.time = 0.21
+    assert np.allclose(gated(p, walker), (20.0, 5.0))

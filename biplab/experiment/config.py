@@ -22,7 +22,7 @@ LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_
 # The value each field added since the first recorded runs had before it existed (``from_recorded``).
 LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_value": "absorbing",
           "obstacle_clearance_m": 0.0, "target_clearance_m": 0.0,
-          "vision_relabel": False}
+          "vision_relabel": False, "vision_keep_clearer": False}
 VISION_FRAMES = ("step", "rate")
 
 
@@ -95,6 +95,11 @@ class ExperimentConfig:
     # the estimate was that object (``VisionGoal(relabel=True)``): forgotten, the search starts again. False: such
     # an object is the target under another label, as before.
     vision_relabel: bool = True
+    # A target detection farther than 0.4 m from the estimate and no clearer (by score) than those behind it leaves
+    # the estimate as it is (``VisionGoal(keep_clearer=True)``): two frames of a far object taken for the target moved
+    # the median-of-three estimate off the real one beside the robot (seed 4's execution fall at 0500041). False:
+    # every target detection adds, as before.
+    vision_keep_clearer: bool = True
     variant: str = "12dof"  # the walking body (see README: the 10-DOF body cannot balance on one foot)
     # The physics step (s): 2 ms, five a 10 ms control tick (biped.xml's own step, which python -m biplab.sim.walk
     # keeps, is 1 ms). Side by side on the same seed the experiment falls and holds its ZMP as at 1 ms, for 17 %
@@ -157,7 +162,7 @@ class ExperimentConfig:
         self._check_change()
 
     def _check_change(self) -> None:
-        for name in ("execute", "vision_relabel"):
+        for name in ("execute", "vision_relabel", "vision_keep_clearer"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         self.world_change()  # its own checks (a known change, its share, leg and scale)

@@ -120,7 +120,8 @@ class Session:
             self.agents[(leg, joint)] = JointAgent(config.agent_config(leg, joint, self.dt),
                                                    np.random.default_rng(ss), name=f"{leg}_{joint}")
         self.goal_fn = VisionGoal(rate_hz=config.vision_rate_hz, on_plan=config.vision_frames == "step",
-                                  relabel=config.vision_relabel) if config.vision else None
+                                  relabel=config.vision_relabel, keep_clearer=config.vision_keep_clearer
+                                  ) if config.vision else None
         self.task = self.env.task  # it judges the stops in front of the target and moves it on
         self.step = index * STEP_BLOCK  # the next control tick's number (steps.step)
         self.stride_base = 2 * sum(config.strides[:index])  # strides of the sessions before, for the stride timeline

@@ -33,6 +33,15 @@ detection behind the estimate means that the estimate was that object, taken for
 estimate is forgotten and the search starts again (in the default runs at 41a3655 the red ball, labelled red_cube
 10-18 m away, drew the robot across the arena, where it stood beside the ball and kicked it while searching: the
 execution falls of seeds 1, 5 and 9).
+
+With ``keep_clearer`` (the experiment's), an estimate is held against fainter views elsewhere: a target-labelled
+detection farther than ``same_object_m`` from a trusted estimate, with a score no higher than the best of the
+detections behind it, does not add to it. The estimate is the median of the last three detections, so two frames of
+a far, small blob taken for the target moved it: on the default run's seed 4 at 0500041 (100-stride execution,
+stride 59) the robot stood 0.35 m from the red cube, the target, sunk below the camera's view, while two frames of
+the red ball 17.5 m off, labelled red_cube, carried the estimate there; turning toward it, the robot kicked the cube
+and fell. A clearer view elsewhere still adds (the estimate made from afar was the wrong object), and a wrong
+estimate is still given up by standing at it (``give_up_s``) or by ``relabel``.
 """
 
 from __future__ import annotations
@@ -71,7 +80,7 @@ class VisionGoal:
     def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  memory: int = 3, give_up_s: float = 3.0, max_roll_deg: float | None = None,
                  on_plan: bool = False, edge_gate: bool = False, same_object_m: float = SAME_OBJECT_M,
-                 relabel: bool = False) -> None:
+                 relabel: bool = False, keep_clearer: bool = False) -> None:
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
         sim_camera.check_resolution(width, height)
@@ -83,6 +92,7 @@ class VisionGoal:
         self.edge_gate = edge_gate  # a box touching the image's border only starts an estimate
         self.same_object_m = same_object_m
         self.relabel = relabel  # a clearer view of another object at the estimate forgets the estimate
+        self.keep_clearer = keep_clearer  # a fainter target detection elsewhere leaves a trusted estimate as it is
         self._best_score = 0.0  # the highest score of the target detections in _recent
         self._standing_since: float | None = None
         self.width, self.height = width, height
@@ -136,7 +146,7 @@ class VisionGoal:
                     estimate = None
                 if detection.label == label or not self._is_target(xy, estimate):
                     self.seen[detection.label] = xy
-            seen = [d for d in self.last_frame if d.label == label]
+            seen = [d for d in self.last_frame if d.label == label and not self._fainter_elsewhere(d, estimate)]
             trusted = bool(seen) and self._trusted(seen[0], cam)
             if seen and (trusted or not self._recent):
                 if trusted and getattr(self, "_provisional", False):  # (an older checkpoint has no such flag)
@@ -164,6 +174,15 @@ class VisionGoal:
         return (getattr(self, "relabel", False) and self._is_target(xy, estimate)
                 and not touches_border(detection.bbox, self.width, self.height)
                 and float(detection.score) > getattr(self, "_best_score", 0.0))
+
+    def _fainter_elsewhere(self, detection, estimate: np.ndarray | None) -> bool:
+        """With ``keep_clearer``: whether a target detection lies farther than ``same_object_m`` from a trusted
+        estimate and scores no higher than the detections behind it (so leaves the estimate as it is)."""
+        if not getattr(self, "keep_clearer", False) or estimate is None or getattr(self, "_provisional", False):
+            return False
+        xy = np.asarray(detection.position_world[:2], float)
+        return (not self._is_target(xy, estimate)
+                and float(detection.score) <= getattr(self, "_best_score", 0.0))
 
     def _estimate(self) -> np.ndarray | None:
         """The target's position (xy): the median of ``_recent``, None while there is none."""
