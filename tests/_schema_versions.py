@@ -11,6 +11,8 @@ DOWNGRADES = {
     2: ["DROP TABLE events"],
     3: ["ALTER TABLE episodes DROP COLUMN stuck_moves", "ALTER TABLE episodes DROP COLUMN end_reason",
         "ALTER TABLE episodes DROP COLUMN sim_start_s"],
+    4: ["ALTER TABLE gait DROP COLUMN contact", "ALTER TABLE gait DROP COLUMN contact_s",
+        "ALTER TABLE gait DROP COLUMN lost"],
 }
 assert set(DOWNGRADES) == set(UPGRADES), "every upgrade needs its inverse here"
 

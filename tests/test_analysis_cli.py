@@ -154,3 +154,20 @@ def test_excel_layout_and_all_q_rows_options_reach_the_workbook(db, tmp_path):
     left_out = [r[15] for r in paper.get_sheet_by_name("totals").to_python()[1:]]
     assert left_out == [0] * n_eps  # --all-q-rows: the zero rows of state 0 are written
     assert all(r[15] > 0 for r in tables.get_sheet_by_name("totals").to_python()[1:])
+
+
+def test_the_falls_view_lists_the_strides_that_fell_or_were_lost_with_what_touched(tmp_path):
+    from biplab.record.synthetic import synthetic_episode, synthetic_run
+
+    path = tmp_path / "f.duckdb"
+    rows = {1: (False, None, False), 2: (True, "left_shank / green_cylinder", False), 3: (False, None, True)}
+    with DuckDBSink(path) as sink:
+        sink.start_run(synthetic_run("run-f", seed=0))
+        for stride, (fell, contact, lost) in rows.items():
+            b = synthetic_episode("run-f", n_strides=3, stride=stride, step0=10 * stride, with_stride_rows=True)
+            b.gait.update(fell=[fell], contact=[contact], contact_s=[4.25 if contact else None], lost=[lost])
+            sink.write_episode(b)
+        sink.finish_run("run-f", "complete")
+    _, rows = run_query(open_db(path), "SELECT stride, fell, lost, contact, contact_s FROM falls")
+    assert [tuple(r) for r in rows] == [(2, True, False, "left_shank / green_cylinder", 4.25),
+                                        (3, False, True, None, None)]

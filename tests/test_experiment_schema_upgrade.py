@@ -34,3 +34,21 @@ def test_a_version_3_file_gets_end_reasons_from_its_rows(tmp_path):
                            ).fetchone()[0] == 0
     finally:
         con.close()
+
+
+def test_a_version_4_file_keeps_its_strides_with_what_they_did_not_record_null(tmp_path):
+    path = tmp_path / "v4.duckdb"
+    with DuckDBSink(path) as db:
+        loop.run(ExperimentConfig(strides=(1,), vision=False, seed=2), db, "old")
+    con = duckdb.connect(str(path))
+    before = con.execute("SELECT count(*), count(*) FILTER (WHERE fell) FROM gait").fetchone()
+    downgrade(con, 4)
+    con.close()
+    with DuckDBSink(path) as db:
+        assert db.upgraded_from == 4
+    con = connect_readonly(path)
+    try:
+        assert con.execute("SELECT count(*), count(*) FILTER (WHERE fell) FROM gait").fetchone() == before
+        assert con.execute("SELECT count(contact), count(contact_s), count(lost) FROM gait").fetchone() == (0, 0, 0)
+    finally:
+        con.close()

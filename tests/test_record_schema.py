@@ -27,7 +27,7 @@ def test_required_tables_and_columns_present():
         "lookup": "run_id n_strides leg joint state action next_state q_value",
         "q_values": "run_id phase n_strides stride leg joint state action q",
         "gait": "run_id phase n_strides stride torso_x torso_y torso_yaw_deg distance_to_target objects_reached "
-                "zmp_inside_ratio fell",
+                "zmp_inside_ratio fell contact contact_s lost",
         "detections": "run_id phase n_strides stride step label x0 y0 x1 y1 range_m bearing_deg est_x est_y "
                       "true_x true_y",
         "checkpoints": "run_id n_strides phase stride next_step state",

@@ -85,3 +85,30 @@ def test_the_task_state_round_trips_as_data():
     assert other.task.random.randint(1 << 30) == env.task.random.randint(1 << 30)
     with pytest.raises(ValueError, match="task state"):
         other.task.load_state_dict({"random": state["random"]})
+
+
+def _ball_against_left_shank(physics, gap_m: float) -> None:
+    """Put the red ball (radius 0.1 m) beside the left shank's capsule (radius 0.04 m), ``gap_m`` off its surface
+    (negative: into it), outward along +y at the capsule's centre: it can reach nothing else of the robot."""
+    shank = physics.model.name2id("left_shank", "geom")
+    centre = physics.data.geom_xpos[shank].copy()
+    centre[1] += 0.04 + 0.1 + gap_m
+    mid = physics.model.body_mocapid[physics.model.name2id("red_ball", "body")]
+    physics.data.mocap_pos[mid] = centre
+    physics.forward()
+
+
+def test_a_contact_other_than_a_foot_on_the_floor_is_named_robot_geom_first():
+    env = sim.load(seed=0)
+    env.reset()
+    p = env.physics
+    assert p.stray_contact() is None  # standing: the soles on the floor, the objects resting on it
+    _ball_against_left_shank(p, 0.002)  # 2 mm clear of it: no contact
+    assert p.stray_contact() is None
+    _ball_against_left_shank(p, -0.005)  # 5 mm into it
+    assert p.stray_contact() == ("left_shank", "red_ball")
+    env.reset()
+    p.data.qpos[2] = 0.06  # the free torso 0.78 m lower: thighs, shanks and soles in the floor
+    p.forward()
+    stray = p.stray_contact()
+    assert stray is not None and stray[1] == "floor" and stray[0] not in ("left_foot", "right_foot")

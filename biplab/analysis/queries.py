@@ -74,6 +74,14 @@ VIEWS: dict[str, tuple[str, str]] = {
                   max(wall_s) FILTER (WHERE phase = 'execute') AS execute_wall_s
                FROM episode_summary GROUP BY ALL) v
            ORDER BY {_RUN_POS}, n_strides, {_JOINT_POS}"""),
+    "falls": (
+        "per run, each stride that fell or that the lost rule reset, with the stride's first contact other than a "
+        "foot on the floor (`contact`, what touched: often seconds before the fall) and its simulated time "
+        "(NULL in files recorded before schema 5)",
+        f"""SELECT * FROM (
+               SELECT run_id, n_strides, phase, stride, fell, lost, contact, contact_s, distance_to_target,
+                      objects_reached FROM gait WHERE fell OR lost) v
+           ORDER BY {_RUN_POS}, n_strides, {_PHASE_POS}, stride"""),
     "run_summary": (
         "per run: status, algorithm, seed, episodes and steps recorded",
         """SELECT r.run_id, r.status, r.algorithm, r.seed, r.started_at,

@@ -94,6 +94,9 @@ class _Stride:
     plan_tick: int = 0  # ticks into it
     open_eps: dict = dataclasses.field(default_factory=dict)  # joint -> _Episode
     schedule: dict = dataclasses.field(default_factory=dict)  # the step's episodes (empty: not a stride's)
+    contact: str | None = None  # the stride's first contact other than a foot on the floor ("geom / geom")
+    contact_s: float | None = None  # and its simulated time
+    lost: bool = False  # the lost rule reset the walk during the stride
 
 
 class Session:
@@ -327,10 +330,22 @@ class Session:
                 ep.held = ep.goal
                 self._close({joint: ep}, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=False)
         self._stuck(st, angles, step_no)
+        if st.contact is None:
+            self._contact(st, step_no)
         if rec is not None:
             rec.tick(step_no, physics, angles, ref, goals, com, (zx, zy), hull)
         self._detections(st.phase, st.stride, step_no, st.det_rows, rec)
         return ts, step_no
+
+    def _contact(self, st: "_Stride", step_no: int) -> None:
+        """Note the stride's first contact of the robot other than a foot on the floor (``gait.contact``): what a
+        fall's cause is found from, often seconds before it (a foot kicking an object, the legs touching)."""
+        pair = self.physics.stray_contact()
+        if pair is not None:
+            st.contact, st.contact_s = " / ".join(pair), float(self.physics.data.time)
+            if st.rec is not None:
+                st.rec.event(step_no, st.contact_s, f"contact: {st.contact} (the stride's first other than a foot on "
+                             f"the floor)", "WARN")
 
     def _observe(self, ep: _Episode, angle: float, step_no: int, zmp_tick: tuple):
         """End the iteration under way: its agent observes the joint at ``angle``; its row joins the episode's."""
@@ -358,7 +373,9 @@ class Session:
         self.falls += 1
         st.fell = True
         if st.rec is not None:
-            st.rec.event(step_no, self.physics.data.time, f"fell (fall {self.falls} of this session); reset", "WARN")
+            touched = f"; the stride's first contact: {st.contact} at {st.contact_s:.2f} s" if st.contact else ""
+            st.rec.event(step_no, self.physics.data.time, f"fell (fall {self.falls} of this session{touched}); reset",
+                         "WARN")
         self._close(st.open_eps, st.phase, st.stride, st.episodes_rows, st.q_rows, fell=True)
         if st.schedule:  # a stride's step: its joints' episodes end here, opened or not
             for joint in st.schedule["order"][st.schedule["next"]:]:
@@ -370,6 +387,7 @@ class Session:
         """No step of the stride's own for ``lost_after_s``: put the robot back at the start in an arena laid anew
         (the stride goes on; its episodes so far stand), as after a fall but not counted as one."""
         self.lost += 1
+        st.lost = True
         if st.rec is not None:
             st.rec.event(step_no, self.physics.data.time, f"lost: no step of the stride's own in "
                          f"{self.config.lost_after_s:g} s (searching: {self.walker.search}); reset", "WARN")
@@ -396,6 +414,7 @@ class Session:
     def _end_stride(self, st: "_Stride", wall0: float) -> dict:
         self.last_stride_sim_s = st.ticks * self.dt
         gait = self._gait_row(st.phase, st.stride, st.inside / max(st.ticks, 1), st.fell)
+        gait.update(contact=st.contact, contact_s=st.contact_s, lost=st.lost)
         for row in st.episodes_rows:
             self.iterations[st.phase].setdefault(row["joint"], []).append(row["iterations"])
         self.wall[st.phase] += time.perf_counter() - wall0

@@ -20,9 +20,9 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 # Bump on any change to TABLES (names, columns, types, nullability, allowed values, keys).
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 # Older versions this biplab upgrades in place when it opens a file for writing (see DuckDBSink).
-UPGRADABLE_FROM = (1, 2, 3)
+UPGRADABLE_FROM = (1, 2, 3, 4)
 
 PHASES = ("learn", "execute")
 LEGS = ("left", "right")
@@ -256,6 +256,14 @@ GAIT = Table(
         _c("zmp_inside_ratio", "DOUBLE", "", "fraction of the stride's ticks with the ZMP inside the support "
            "polygon, 0..1"),
         _c("fell", "BOOLEAN", "", "the biped fell during the stride"),
+        _c("contact", "VARCHAR", "", "the stride's first contact of the robot other than a foot on the floor, as "
+           "'robot geom / other geom' (a foot or shank against an object, a shank against the other leg, "
+           "'torso / floor' at a fall); NULL if there was none, and in rows recorded before schema version 5",
+           nullable=True),
+        _c("contact_s", "DOUBLE", "s", "simulated time of that contact (the session's clock, as "
+           "episodes.sim_time_s; a fall's reset restarts it); NULL with contact", nullable=True),
+        _c("lost", "BOOLEAN", "", "the lost rule put the robot back at the start during the stride (no step of the "
+           "stride's own for lost_after_s); NULL in rows recorded before schema version 5", nullable=True),
     ),
     primary_key=("run_id", "phase", "n_strides", "stride"),
 )
@@ -328,6 +336,8 @@ UPGRADES = {
         "UPDATE episodes SET end_reason = CASE WHEN fell THEN 'fall' WHEN reached_goal THEN 'goal' ELSE 'window' END",
         "ALTER TABLE episodes ADD COLUMN stuck_moves INTEGER",
         "ALTER TABLE episodes ADD COLUMN sim_start_s DOUBLE"],
+    4: ["ALTER TABLE gait ADD COLUMN contact VARCHAR", "ALTER TABLE gait ADD COLUMN contact_s DOUBLE",
+        "ALTER TABLE gait ADD COLUMN lost BOOLEAN"],  # what touched, and the lost rule's resets
 }
 
 

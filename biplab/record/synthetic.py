@@ -51,7 +51,8 @@ def synthetic_episode(run_id: str, *, phase: str = "learn", n_strides: int = 1, 
     if with_stride_rows:
         gait = {"phase": [phase], "n_strides": [n_strides], "stride": [stride], "torso_x": [0.1 * stride],
                 "torso_y": [0.0], "torso_yaw_deg": [1.5], "distance_to_target": [2.0 - 0.1 * stride],
-                "objects_reached": [0], "zmp_inside_ratio": [0.9], "fell": [False]}
+                "objects_reached": [0], "zmp_inside_ratio": [0.9], "fell": [False],
+                "contact": ["left_foot / red_ball"], "contact_s": [0.5], "lost": [False]}
         detections = {"phase": [phase] * 2, "n_strides": [n_strides] * 2, "stride": [stride] * 2,
                       "step": [step0, step0 + 1], "label": ["red_ball", "blue_box"], "x0": [10.0, 100.0],
                       "y0": [20.0, 50.0], "x1": [40.0, 160.0], "y1": [60.0, 90.0], "range_m": [1.9, 2.5],

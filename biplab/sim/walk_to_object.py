@@ -416,6 +416,22 @@ class Physics(mujoco.Physics):
             out[leg] = (self._xpos[b].copy(), math.atan2(xm[3], xm[0]))
         return out
 
+    def stray_contact(self) -> tuple[str, str] | None:
+        """Return the first contact of the robot other than a foot on the floor, as (robot geom, other geom)
+        names: a foot or shank against an object, one leg against the other, anything but a foot on the floor;
+        None if there is none."""
+        data = self._raw
+        ncon = data.ncon
+        if ncon == 0:
+            return None
+        floor, robot, non_foot = self._idx.floor, self._idx.robot_geoms, self._idx.non_foot_geoms
+        for a, b in data.contact.geom[:ncon].tolist():  # a handful of contacts: a plain loop is cheapest
+            if a not in robot:
+                a, b = b, a
+            if a in robot and (b != floor or a in non_foot):
+                return self.model.id2name(a, "geom"), self.model.id2name(b, "geom")
+        return None
+
     def non_foot_floor_contact(self) -> bool:
         """Return True when any robot geom other than a foot touches the floor."""
         data = self._raw
