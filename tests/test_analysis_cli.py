@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from biplab.analysis import cli, figures
-from biplab.analysis.queries import open_db
+from biplab.analysis.queries import open_db, runs_frame
 from biplab.analysis.sql import run_query
 from biplab.record import DuckDBSink
 from _analysis_db import HIP_CAP, make_db
@@ -171,3 +171,8 @@ def test_the_falls_view_lists_the_strides_that_fell_or_were_lost_with_what_touch
     _, rows = run_query(open_db(path), "SELECT stride, fell, lost, contact, contact_s FROM falls")
     assert [tuple(r) for r in rows] == [(2, True, False, "left_shank / green_cylinder", 4.25),
                                         (3, False, True, None, None)]
+    from biplab.analysis.report import falls_lines
+
+    con = open_db(path)
+    assert falls_lines(con, runs_frame(con))[-2:] == ["| r1 | 3 | learn | 2 | yes | no | left_shank / green_cylinder | "
+                                                      "4.25 |", "| r1 | 3 | learn | 3 | no | yes |  |  |"]

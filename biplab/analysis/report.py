@@ -7,6 +7,8 @@ import math
 import pathlib
 import time
 
+import pandas as pd
+
 from biplab.analysis.figures import JOINTS, PHASES
 from biplab.analysis.queries import in_runs
 
@@ -163,6 +165,26 @@ def _min_sentence(con, where: str, lo: int, paper_min: int, tol, step) -> str:
     return f"the minimum, {lo}, is below the paper's {paper_min}: " + "; ".join(parts)
 
 
+def falls_lines(con, runs) -> list[str]:
+    """The strides that fell or that the lost rule reset (view ``falls``), each with the stride's first contact
+    other than a foot on the floor: what touched, often seconds before the fall."""
+    label = dict(zip(runs["run_id"], runs["label"]))
+    df = con.sql(f"SELECT * FROM falls WHERE {in_runs(runs)}").fetchdf()
+    if df.empty:
+        return ["No stride fell, and the lost rule reset none."]
+    out = ["View `falls`; `contact` is the stride's first contact other than a foot on the floor (NULL: none, or a "
+           "file recorded before schema 5), at `contact_s` simulated seconds of the session's clock.", "",
+           "| run | strides | phase | stride | fell | lost | contact | contact s |",
+           "| --- | ---: | --- | ---: | --- | --- | --- | ---: |"]
+    for r in df.itertuples():
+        when = f"{r.contact_s:.2f}" if pd.notna(r.contact_s) else ""
+        lost = ("yes" if r.lost else "no") if pd.notna(r.lost) else ""
+        contact = r.contact if pd.notna(r.contact) else ""
+        out.append(f"| {label[r.run_id]} | {r.n_strides} | {r.phase} | {r.stride} | {'yes' if r.fell else 'no'} | "
+                   f"{lost} | {contact} | {when} |")
+    return out
+
+
 def markdown(con, runs, files: list[str]) -> str:
     """The Markdown report: runs, the side-by-side table with the paper, why the figures depart from the paper's,
     and the files written."""
@@ -191,6 +213,7 @@ def markdown(con, runs, files: list[str]) -> str:
               "Read from the episodes (view `episode_index`; `python -m biplab.analysis sql` reproduces each count).",
               ""]
     lines += [f"- **{j} {word[p]}**: " + "; ".join(said) + "." for (j, p), said in why.items() if said]
+    lines += ["", "## Falls and resets", ""] + falls_lines(con, runs)
     lines += ["", "## Figures", "",
               "Each figure has a panel per stride count on one y axis (from 0 for counts and times), each episode "
               "faint under a rolling mean, and its caps dashed. The time figures (12-17) show simulated time per "
