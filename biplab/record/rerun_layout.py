@@ -139,13 +139,17 @@ def blueprint():
             scene,
             rrb.Vertical(
                 rrb.Spatial2DView(name="torso camera", origin=CAMERA),
-                rrb.TextLogView(name="log", origin=EVENTS),
+                # The body is what a reader needs: the entity path column (which session's events) is left out,
+                # so the narrow column shows the text rather than cutting it off after a word.
+                rrb.TextLogView(name="log", origin=EVENTS,
+                                columns=rrb.TextLogColumns(timeline_columns=["step"],
+                                                           text_log_columns=["loglevel", "body"])),
             ),
             rrb.Vertical(
                 rrb.Grid(*joints, grid_columns=3, name="joint angles"),
                 rrb.Grid(*signals, *q, grid_columns=3, name="learning signals"),
             ),
-            column_shares=[2, 1, 3],
+            column_shares=[1.7, 1.3, 3],
         ),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
