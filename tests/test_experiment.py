@@ -65,6 +65,16 @@ def test_a_recorded_config_from_before_the_backed_up_lookup_and_steering_resumes
         ExperimentConfig(obstacle_clearance_m=-0.1)
 
 
+def test_a_sessions_vision_takes_its_rules_from_the_config():
+    now = loop.Session(ExperimentConfig(strides=(1,)), 0, np.random.SeedSequence(0), "t", MemorySink())
+    assert (now.goal_fn.relabel, now.goal_fn.keep_clearer, now.goal_fn.on_plan) == (True, True, True)
+    old = loop.Session(ExperimentConfig.from_recorded({"strides": [1]}), 0, np.random.SeedSequence(0), "t",
+                       MemorySink())
+    assert (old.goal_fn.relabel, old.goal_fn.keep_clearer) == (False, False)
+    assert loop.Session(ExperimentConfig(strides=(1,), vision=False), 0, np.random.SeedSequence(0), "t",
+                        MemorySink()).goal_fn is None
+
+
 def test_config_from_toml(tmp_path):
     good = tmp_path / "good.toml"
     good.write_text('strides = [3, 4]\nalgorithm = "q_learning"\nepsilon = 0.5\n')
