@@ -279,3 +279,17 @@ def test_with_keep_clearer_fainter_target_views_elsewhere_leave_the_estimate(mon
     gated(p, walker)
     p.data.time = 0.21
     assert np.allclose(gated(p, walker), (20.0, 5.0))
+
+
+def test_a_vision_goal_restored_without_the_newer_attributes_runs_with_those_rules_off(monkeypatch):
+    import biplab.sim as sim
+
+    label = sim.load(seed=0).physics.target_label()
+    frames = [[_scored(label, (3.0, 1.0), 0.8)], [_scored(label, (20.0, 5.0), 0.1)], [_scored(label, (20.1, 5.0), 0.12)]]
+    p, goal = _goal_on(monkeypatch, frames, keep_clearer=True, relabel=True)
+    for name in ("relabel", "keep_clearer", "_best_score", "_provisional", "_median"):
+        del goal.__dict__[name]  # what a checkpoint written before them restores (its own attributes only)
+    walker = _Walking()
+    for k, expect in enumerate([(3.0, 1.0), (11.5, 3.0), (20.0, 5.0)]):  # every detection adds, as before the rule
+        p.data.time = 0.21 * k
+        assert np.allclose(goal(p, walker), expect)

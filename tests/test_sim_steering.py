@@ -98,3 +98,10 @@ def test_at_the_goal_a_turn_that_would_land_a_foot_near_it_closes_the_feet_inste
 def test_a_goal_clearance_must_be_positive():
     with pytest.raises(ValueError, match="walker.goal_clearance_m must be None or positive, got -0.3"):
         walker_mod.WalkerConfig(goal_clearance_m=-0.3)
+
+
+def test_a_walker_config_restored_without_the_clearances_reads_them_off():
+    from biplab.sim.walker import WalkerConfig
+
+    restored = object.__new__(WalkerConfig)  # a checkpoint restores a dataclass's own fields only, none here
+    assert restored.clearance_m is None and restored.goal_clearance_m is None  # the fields' defaults: off

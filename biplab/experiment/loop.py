@@ -217,8 +217,8 @@ class Session:
     def _reference(self) -> np.ndarray:
         """The walker's joint references for this tick, toward the current goal."""
         self.walker.goal = self._goal()
-        # The walker reads its obstacles only when it plans a step; (clearance_m is None in an older checkpoint's).
-        if self.walker.plans_next and getattr(self.walker.config, "clearance_m", None) is not None:
+        # The walker reads its obstacles only when it plans a step (clearance_m None: it walks straight).
+        if self.walker.plans_next and self.walker.config.clearance_m is not None:
             self.walker.obstacles = self._obstacles()
         return self.walker(self.physics)
 

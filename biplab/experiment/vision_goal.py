@@ -76,6 +76,13 @@ class VisionGoal:
 
     # The latest frame (only recorders look at it) and the median of ``_recent`` (recomputed when it changes).
     CHECKPOINT_SKIP = ("last_image", "last_camera", "_median")
+    # A checkpoint restores an instance's own attributes only: one skipped above, or written before an attribute
+    # existed, falls back to these (the rule off, as the run that wrote it ran).
+    _median = None
+    _provisional = False
+    _best_score = 0.0
+    relabel = False
+    keep_clearer = False
 
     def __init__(self, rate_hz: float = DEFAULT_RATE_HZ, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  memory: int = 3, give_up_s: float = 3.0, max_roll_deg: float | None = None,
@@ -149,11 +156,11 @@ class VisionGoal:
             seen = [d for d in self.last_frame if d.label == label and not self._fainter_elsewhere(d, estimate)]
             trusted = bool(seen) and self._trusted(seen[0], cam)
             if seen and (trusted or not self._recent):
-                if trusted and getattr(self, "_provisional", False):  # (an older checkpoint has no such flag)
+                if trusted and self._provisional:
                     self._forget()  # the first trusted detection replaces the estimate an untrusted one began
                 self._provisional = not trusted
                 self._recent.append(seen[0].position_world[:2])
-                self._best_score = max(getattr(self, "_best_score", 0.0), float(seen[0].score))
+                self._best_score = max(self._best_score, float(seen[0].score))
                 self._median = None
                 self.detections.append((now, seen[0]))
         if not self._recent:
@@ -171,25 +178,24 @@ class VisionGoal:
     def _overrules(self, detection, xy: np.ndarray, estimate: np.ndarray | None) -> bool:
         """With ``relabel``: whether a detection of another label at the target's estimate is a clearer view
         (whole, a higher score than the target's detections behind it) than those that made it."""
-        return (getattr(self, "relabel", False) and self._is_target(xy, estimate)
+        return (self.relabel and self._is_target(xy, estimate)
                 and not touches_border(detection.bbox, self.width, self.height)
-                and float(detection.score) > getattr(self, "_best_score", 0.0))
+                and float(detection.score) > self._best_score)
 
     def _fainter_elsewhere(self, detection, estimate: np.ndarray | None) -> bool:
         """With ``keep_clearer``: whether a target detection lies farther than ``same_object_m`` from a trusted
         estimate and scores no higher than the detections behind it (so leaves the estimate as it is)."""
-        if not getattr(self, "keep_clearer", False) or estimate is None or getattr(self, "_provisional", False):
+        if not self.keep_clearer or estimate is None or self._provisional:
             return False
         xy = np.asarray(detection.position_world[:2], float)
         return (not self._is_target(xy, estimate)
-                and float(detection.score) <= getattr(self, "_best_score", 0.0))
+                and float(detection.score) <= self._best_score)
 
     def _estimate(self) -> np.ndarray | None:
         """The target's position (xy): the median of ``_recent``, None while there is none."""
         if not self._recent:
             return None
-        if getattr(self, "_median", None) is None:  # the estimate changes only with _recent (at most once a frame;
-            # a checkpoint written before this cache existed restores no _median)
+        if self._median is None:  # the estimate changes only with _recent (at most once a frame)
             self._median = np.median(np.array(self._recent), axis=0)
         return self._median
 

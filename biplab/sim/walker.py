@@ -244,7 +244,7 @@ class Walker:
         pos = physics.torso_position()[:2]
         delta = np.asarray(self.goal[:2]) - pos
         direction, distance = math.atan2(delta[1], delta[0]), float(np.hypot(*delta))
-        clearance = getattr(cfg, "clearance_m", None)  # a walker resumed from an older checkpoint walks straight
+        clearance = cfg.clearance_m  # (None, straight at the goal, in a config restored from an older checkpoint)
         if clearance is not None and self.obstacles:
             direction = steering.clear_direction(pos, direction, distance, self.obstacles, heading, clearance,
                                                  cfg.avoid_range_m)
@@ -273,7 +273,7 @@ class Walker:
             remaining -= length
             length_prev = length
             leg = gait.other_leg(leg)
-        near = getattr(cfg, "goal_clearance_m", None)  # a walker resumed from an older checkpoint always turns
+        near = cfg.goal_clearance_m  # (a config restored from an older checkpoint reads the class's None)
         if at_goal and near is not None and math.dist((steps[0][1].x, steps[0][1].y), self.goal[:2]) < near:
             return (self._closing(feet), True) if not self._closed else ([], True)
         return steps, False
