@@ -27,6 +27,7 @@ TINY = dict(strides=(2,), vision=False, seed=3)
     ("physics_timestep_s", 0.003, "physics_timestep_s: .*divide the 10 ms control tick"),
     ("physics_timestep_s", 0.005, "physics_timestep_s: .*half the soles' contact time constant"),
     ("physics_timestep_s", 0.0, "physics_timestep_s"),
+    ("stop_from_feet", 1, "stop_from_feet must be true or false, got 1"),
 ])
 def test_config_validation_names_the_field(field, value, match):
     with pytest.raises(ValueError, match=match):
@@ -58,6 +59,9 @@ def test_a_recorded_config_from_before_the_backed_up_lookup_and_steering_resumes
     assert (old.target_clearance_m, now.target_clearance_m) == (0.0, 0.30)
     assert (old.vision_relabel, now.vision_relabel) == (False, True)
     assert (old.vision_keep_clearer, now.vision_keep_clearer) == (False, True)
+    assert (old.stop_from_feet, now.stop_from_feet) == (False, True)
+    assert loop.walker_config(0.45, 0.3).stop_from_feet is False
+    assert loop.walker_config(0.45, 0.3, True).stop_from_feet is True
     assert loop.walker_config(0.45, 0.0).goal_clearance_m is None
     assert loop.walker_config(0.45, 0.3).goal_clearance_m == 0.3
     assert loop.walker_config(0.0).clearance_m is None and loop.walker_config(0.45).clearance_m == 0.45

@@ -105,3 +105,41 @@ def test_a_walker_config_restored_without_the_clearances_reads_them_off():
 
     restored = object.__new__(WalkerConfig)  # a checkpoint restores a dataclass's own fields only, none here
     assert restored.clearance_m is None and restored.goal_clearance_m is None  # the fields' defaults: off
+
+
+def _first_step_length(stop_from_feet: bool, lead_m: float = 0.10, goal_m: float = 0.55) -> float:
+    """The length (ankle to ankle along the heading) of the first step the walker plans toward a goal ``goal_m``
+    straight ahead of its torso, its stance foot moved ``lead_m`` ahead of the torso (as mid-walk: the torso stands
+    between the feet) and its last step long enough not to cap this one."""
+    physics, walker = _walker(stop_from_feet=stop_from_feet)
+    feet = walker._feet(physics)
+    heading, leg = gait.mean_yaw(feet), walker._swing
+    ahead = np.array([math.cos(heading), math.sin(heading)])
+    stance = gait.other_leg(leg)
+    pos = physics.torso_position()[:2]
+    # the stance ankle lead_m ahead of the torso along the heading, on its own side line
+    side = np.array([feet[stance].x, feet[stance].y]) - pos
+    side -= (side @ ahead) * ahead
+    moved = pos + side + lead_m * ahead
+    feet[stance] = gait.Foot(float(moved[0]), float(moved[1]), heading)
+    feet[leg] = gait.Foot(feet[leg].x, feet[leg].y, heading)
+    walker._length = 1.0
+    walker.goal = pos + goal_m * ahead
+    steps, closing = walker._horizon(feet, physics)
+    assert steps and not closing and steps[0][0] == leg
+    return walker_mod._step_length(feet, steps[0])
+
+
+def test_measured_from_the_feet_the_last_step_lands_level_with_the_stop_distance():
+    # the goal 0.55 m from the torso, the stop distance 0.40: from the torso 0.15 m remain, and the step lands
+    # 0.15 ahead of the stance foot, which is 0.10 ahead of the torso: the closed feet (and the torso over them)
+    # end 0.55 - 0.25 = 0.30 from the goal; from the feet 0.05 remain, and they end at 0.40
+    assert gait.GaitConfig(support="static").step_length_m == 0.15  # neither step is capped by the step length
+    assert _first_step_length(False) == pytest.approx(0.15, abs=1e-9)
+    assert _first_step_length(True) == pytest.approx(0.05, abs=1e-9)
+    assert _first_step_length(True, lead_m=0.0) == pytest.approx(0.15, abs=1e-9)  # feet level with the torso
+
+
+def test_a_walker_config_restored_without_stop_from_feet_measures_from_the_torso():
+    restored = object.__new__(walker_mod.WalkerConfig)
+    assert restored.stop_from_feet is False

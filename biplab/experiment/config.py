@@ -22,7 +22,7 @@ LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_
 # The value each field added since the first recorded runs had before it existed (``from_recorded``).
 LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_value": "absorbing",
           "obstacle_clearance_m": 0.0, "target_clearance_m": 0.0,
-          "vision_relabel": False, "vision_keep_clearer": False}
+          "vision_relabel": False, "vision_keep_clearer": False, "stop_from_feet": False}
 VISION_FRAMES = ("step", "rate")
 
 
@@ -82,6 +82,11 @@ class ExperimentConfig:
     # the other shank into the target (seed 2's execution fall at 41a3655, the landing 0.27 m from the cylinder's
     # centre, the torso 0.41). 0: always face it, as before.
     target_clearance_m: float = 0.30
+    # The walker's stop distance (0.40 m) is measured from the point level with its stance foot, where the torso
+    # stands once the feet are closed (``walker.WalkerConfig.stop_from_feet``), not from the torso: measured from the
+    # torso, the body stopped 0.27-0.28 m from the target's centre and a foot touched it on 41 % of the strides that
+    # reached one (seeds 0-9 at a038e61). False: from the torso, as before.
+    stop_from_feet: bool = True
     # The baselines' own hyper-parameters (biplab.rl.AgentConfig; each algorithm reads only its own).
     q_decay_rate: float = 0.001  # q_decay: per learning tick, Q <- Q + rate * (Q0 - Q)
     planning_steps: int = 5  # dyna_q_plus: planning updates per learning tick
@@ -162,7 +167,7 @@ class ExperimentConfig:
         self._check_change()
 
     def _check_change(self) -> None:
-        for name in ("execute", "vision_relabel", "vision_keep_clearer"):
+        for name in ("execute", "vision_relabel", "vision_keep_clearer", "stop_from_feet"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         self.world_change()  # its own checks (a known change, its share, leg and scale)

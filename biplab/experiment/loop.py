@@ -114,7 +114,8 @@ class Session:
         self.physics = self.env.physics
         self.dt = self.env.control_timestep()
         self.joints = self.physics.joint_names()
-        self.walker = walker_mod.Walker(walker_config(config.obstacle_clearance_m, config.target_clearance_m),
+        self.walker = walker_mod.Walker(walker_config(config.obstacle_clearance_m, config.target_clearance_m,
+                                                      config.stop_from_feet),
                                          self.dt, config.variant)
         self.walker.reset(self.physics)
         self.walker.landing_wait = self._swing_owner  # a stride's step holds for its swing leg's agents
@@ -577,12 +578,15 @@ _DET_COLUMNS = ("phase", "n_strides", "stride", "step", "label", "x0", "y0", "x1
                 "est_x", "est_y", "true_x", "true_y")
 
 
-def walker_config(clearance_m: float = 0.0, goal_clearance_m: float = 0.0) -> walker_mod.WalkerConfig:
+def walker_config(clearance_m: float = 0.0, goal_clearance_m: float = 0.0,
+                  stop_from_feet: bool = False) -> walker_mod.WalkerConfig:
     """The experiment's walker: elastic, quasi-static steps, so that a swing may last as long as its agents take,
-    steering ``clearance_m`` around the other objects (0: straight at the goal), and at the goal closing its feet
-    rather than landing a turning step within ``goal_clearance_m`` of it (0: always turning to face it)."""
+    steering ``clearance_m`` around the other objects (0: straight at the goal), at the goal closing its feet
+    rather than landing a turning step within ``goal_clearance_m`` of it (0: always turning to face it), and
+    measuring its stop distance from the stance foot when ``stop_from_feet`` (else from the torso)."""
     return walker_mod.WalkerConfig(gait=gait.GaitConfig(support="static"), stance_balance=False,
-                                   clearance_m=clearance_m or None, goal_clearance_m=goal_clearance_m or None)
+                                   clearance_m=clearance_m or None, goal_clearance_m=goal_clearance_m or None,
+                                   stop_from_feet=stop_from_feet)
 
 
 def _columns(rows: list[dict], names: tuple[str, ...] | None = None) -> dict:

@@ -48,6 +48,12 @@ class WalkerConfig:
     # that would land an ankle nearer the goal than ``goal_clearance_m`` (m) closes the feet instead, so that the
     # next swing does not sweep a shank into the object. None: always face it.
     goal_clearance_m: float | None = None
+    # Where the stop distance is measured from: the torso (False), or the point on the walking line level with the
+    # stance foot (True), where the torso comes to stand once the closing step has brought the feet side by side.
+    # Measured from the torso, the last step's landing and the closing step carry the body half a step past its aim:
+    # the experiment's quasi-static walker aimed at 0.40 m, stopped at 0.27-0.28 m, and its leading toe (0.14 m ahead
+    # of the ankle) touched the target on 190 of the 462 strides that reached one (seeds 0-9 at a038e61).
+    stop_from_feet: bool = False
 
     def __post_init__(self) -> None:
         for name in ("stop_distance_m", "settle_s", "stand_s", "turn_in_place_deg", "avoid_range_m"):
@@ -250,6 +256,9 @@ class Walker:
                                                  cfg.avoid_range_m)
         bearing = gait.wrap_angle(direction - heading)
         remaining = distance - cfg.stop_distance_m
+        if cfg.stop_from_feet:  # (a config restored from an older checkpoint reads the class's False)
+            stance = feet[gait.other_leg(self._swing)]
+            remaining -= (stance.x - pos[0]) * math.cos(direction) + (stance.y - pos[1]) * math.sin(direction)
         facing = abs(bearing) <= math.radians(10.0)
         if remaining <= 0.03 and (facing or remaining <= 0.0):
             return (self._closing(feet), True) if not self._closed else ([], True)
