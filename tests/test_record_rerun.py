@@ -37,6 +37,7 @@ def _sdk_types() -> dict:
         rr.VideoStream(codec=rr.VideoCodec.AV1, sample=b"\x12\x00", is_keyframe=True),
         rr.Boxes2D(centers=[[0, 0]], half_sizes=[[1, 1]], labels=["a"]),
         rr.TextLog("a", level="INFO"), rr.ViewCoordinates.RIGHT_HAND_Z_UP,
+        rr.TextDocument("a", media_type=rr.MediaType.MARKDOWN),
     ]
     return {b.component_descriptor().component: b.as_arrow_array().type
             for a in archetypes for b in a.as_component_batches()}
@@ -319,3 +320,20 @@ def test_compaction_merges_each_sessions_ticks_apart(tmp_path):
             assert len({s // block for s in steps}) == 1
             rows += steps
     assert sorted(rows) == sorted(s * block + k for s in (0, 1) for k in range(200))
+
+
+def test_the_plots_draw_no_legend_over_their_data_and_the_key_says_what_the_colours_mean(recorded):
+    _, path, store = recorded
+    values = _blueprint_values(path)
+    legends = [v for _, c, v in values if c == "PlotLegend:visible"]
+    assert legends and not any(legends)  # every plot's legend is off
+    views = {}
+    for entity, component, value in values:
+        views.setdefault(entity, {})[component] = value
+    (shown,) = [v for v in views.values() if v.get("ViewBlueprint:class_identifier") == "TextDocument"]
+    assert shown["ViewBlueprint:space_origin"] == layout.KEY  # a view shows the key
+    key = store.reader(index=None, contents=layout.KEY).to_pandas()
+    (text,) = [v for col in key.columns if col.endswith("TextDocument:text") for v in key[col]]
+    assert "blue" in str(text) and "orange" in str(text)
+    assert layout.LEG_COLORS["left"][2] > layout.LEG_COLORS["left"][0]  # "blue" is the left leg's colour
+    assert layout.LEG_COLORS["right"][0] > layout.LEG_COLORS["right"][2]  # and "orange" the right's

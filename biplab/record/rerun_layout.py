@@ -27,6 +27,7 @@ LIMBS = "/world/limbs"  # every geom of the bodies below the torso (legs, feet),
 CAMERA = "/world/camera"  # the camera's pose and pinhole (its frustum shows in 3D)
 CAMERA_IMAGE = "/world/camera/image"  # JPEG frames at the vision rate
 DETECTIONS = "/world/camera/detections"  # labelled 2D boxes
+KEY = "/key"  # a static Markdown note of what the plots' colours and markers mean (their legends are off)
 EVENTS = "/events"
 RUN_EVENTS = "/events/run"  # the run's start, resumes and end (kept whole when a run is resumed)
 TRACKED_BODY = "torso"  # the body the 3D view follows
@@ -79,6 +80,15 @@ def lighter(rgb, amount: float = 0.45) -> tuple[int, int, int]:
 
 
 JOINT_STYLE = {"angle": (0.0, 2.0), "commanded": (0.45, 1.0), "goal": (0.75, 1.5)}  # (lighter by, line width)
+# The plots' key, once beside them: a legend inside a plot covers its data, and these small plots have no free
+# corner (each series' name also shows on hover).
+KEY_MARKDOWN = """\
+**Key.** Left leg **blue**, right leg **orange**.
+Joint plots: the measured angle (dark, thick), the servo command (lighter), the agent's goal (lightest).
+Reward: dots; random value: diamonds; explored: crosses (1 when the agent explored).
+Q: one line per action, in shades of the leg's colour (action a0 darkest).
+3D: ZMP red, CoM blue, support polygon yellow.
+"""
 
 
 def _joint_view(joint: str):
@@ -97,14 +107,14 @@ def _joint_view(joint: str):
             lines.append(rr.SeriesLines(names=f"{leg} {series}", colors=[lighter(LEG_COLORS[leg], amount)],
                                         widths=[width]).visualizer(mappings=[mapping]))
     return rrb.TimeSeriesView(name=f"{joint} (deg)", origin=JOINTS_ENTITY, overrides={JOINTS_ENTITY: lines},
-                              plot_legend=_legend(joint == JOINT_NAMES[0]))
+                              plot_legend=_no_legend())
 
 
-def _legend(visible: bool):
-    """A plot's legend: shown on the first plot of a grid only (the others name their series the same way)."""
+def _no_legend():
+    """Plots draw no legend (it covered the first plot's data); ``KEY_MARKDOWN`` says what the colours mean."""
     import rerun.blueprint as rrb
 
-    return rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=visible)
+    return rrb.PlotLegend(visible=False)
 
 
 def agent_path(leg: str, joint: str, series: str) -> str:
@@ -116,7 +126,7 @@ def agent_path(leg: str, joint: str, series: str) -> str:
 
 def blueprint():
     """The default layout, on the ``step`` timeline: the 3D scene following the torso | the torso camera with its
-    detections over the event log | one plot per joint (both legs) over each learning joint's signals (reward,
+    detections over the plots' key and the event log | one plot per joint (both legs) over each learning joint's signals (reward,
     random value, explored) and its Q values, each on its own scale."""
     import rerun.blueprint as rrb
 
@@ -130,20 +140,22 @@ def blueprint():
     signals = [rrb.TimeSeriesView(name=f"{j} reward, random, explored", origin="/agents",
                                   contents=[agent_path(leg, j, s) for leg in LEGS
                                             for s in ("reward", "random", "explored")],
-                                  plot_legend=_legend(j == JOINTS[0])) for j in JOINTS]
+                                  plot_legend=_no_legend()) for j in JOINTS]
     q = [rrb.TimeSeriesView(name=f"{j} Q(state, action)", origin="/agents",
-                            contents=[agent_path(leg, j, "q") for leg in LEGS], plot_legend=_legend(j == JOINTS[0]))
+                            contents=[agent_path(leg, j, "q") for leg in LEGS], plot_legend=_no_legend())
          for j in JOINTS]
     return rrb.Blueprint(
         rrb.Horizontal(
             scene,
             rrb.Vertical(
                 rrb.Spatial2DView(name="torso camera", origin=CAMERA),
+                rrb.TextDocumentView(name="key", origin=KEY),
                 # The body is what a reader needs: the entity path column (which session's events) is left out,
                 # so the narrow column shows the text rather than cutting it off after a word.
                 rrb.TextLogView(name="log", origin=EVENTS,
                                 columns=rrb.TextLogColumns(timeline_columns=["step"],
                                                            text_log_columns=["loglevel", "body"])),
+                row_shares=[3, 1.6, 4],
             ),
             rrb.Vertical(
                 rrb.Grid(*joints, grid_columns=3, name="joint angles"),

@@ -92,6 +92,7 @@ class RerunSink(BaseSink):
                                               started_at=run.started_at.isoformat()))
         rec.send_property("config", rr.AnyValues(**_property_values(run.config)))
         rec.log(layout.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log(layout.KEY, rr.TextDocument(layout.KEY_MARKDOWN, media_type=rr.MediaType.MARKDOWN), static=True)
         self._event(rec, 0, 0.0, 0, f"run {run.run_id} started (seed {run.seed}, {run.algorithm})")
         rec.flush()
 
