@@ -82,13 +82,11 @@ def lighter(rgb, amount: float = 0.45) -> tuple[int, int, int]:
 JOINT_STYLE = {"angle": (0.0, 2.0), "commanded": (0.45, 1.0), "goal": (0.75, 1.5)}  # (lighter by, line width)
 # The plots' key, once beside them: a legend inside a plot covers its data, and these small plots have no free
 # corner (each series' name also shows on hover).
-KEY_MARKDOWN = """\
-**Key.** Left leg **blue**, right leg **orange**.
-Joint plots: the measured angle (dark, thick), the servo command (lighter), the agent's goal (lightest).
-Reward: dots; random value: diamonds; explored: crosses (1 when the agent explored).
-Q: one line per action, in shades of the leg's colour (action a0 darkest).
-3D: ZMP red, CoM blue, support polygon yellow.
-"""
+KEY_MARKDOWN = (
+    "**Key** · left leg blue, right orange · joints: measured (dark), command (lighter), goal (lightest) · "
+    "reward dots, random value diamonds, explored crosses · Q: a line per action · "
+    "3D: ZMP red, CoM blue, support yellow"
+)
 
 
 def _joint_view(joint: str):
@@ -155,7 +153,7 @@ def blueprint():
                 rrb.TextLogView(name="log", origin=EVENTS,
                                 columns=rrb.TextLogColumns(timeline_columns=["step"],
                                                            text_log_columns=["loglevel", "body"])),
-                row_shares=[3, 1.6, 4],
+                row_shares=[3, 1.4, 4],
             ),
             rrb.Vertical(
                 rrb.Grid(*joints, grid_columns=3, name="joint angles"),
