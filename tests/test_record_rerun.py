@@ -190,6 +190,15 @@ def test_the_default_blueprint_opens_on_step_and_follows_the_torso(recorded):
     assert tracked == [layout.body_path(layout.TRACKED_BODY)]
 
 
+def test_the_event_log_shows_the_stride_its_level_and_its_text(recorded):
+    """The log's one time column is the stride, whose values stay short (the step's 8-digit ticks were cut)."""
+    _, path, _ = recorded
+    values = _blueprint_values(path)
+    assert [v for _, c, v in values if c == "TextLogColumns:timeline_columns"] == [{"visible": True,
+                                                                                   "timeline": "stride"}]
+    assert len([v for _, c, v in values if c == "TextLogColumns:text_log_columns"]) == 2  # level and body
+
+
 def test_q_lines_break_after_each_episode(recorded):
     """One NaN row on the tick after an agent's episode, so the viewer does not draw Q across the gap."""
     con, _, store = recorded

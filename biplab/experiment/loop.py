@@ -324,7 +324,8 @@ class Session:
             tr = self._observe(ep, angle, step_no, (zx, zy, zin))
             if rec is not None and d.forced:  # the agent's own rule: in execution a cycle of its lookup table (a
                 # state it had left, or one its action did not move it out of), else its dwell limit
-                text, level = ((f"lookup cycle broken: {ep.leg} {joint} moved toward its goal", "INFO")
+                # (the joint first: the viewer's narrow log column shows a line's first 30-odd characters)
+                text, level = ((f"{ep.leg} {joint}: lookup cycle broken, moved toward its goal", "INFO")
                                if st.phase == "execute" else (f"stuck rule moved {ep.leg} {joint} on", "WARN"))
                 rec.event(step_no, physics.data.time, text, level)
             if tr.reached_goal:

@@ -149,11 +149,14 @@ def blueprint():
                 rrb.Spatial2DView(name="torso camera", origin=CAMERA),
                 rrb.TextDocumentView(name="key", origin=KEY),
                 # The body is what a reader needs: the entity path column (which session's events) is left out,
-                # so the narrow column shows the text rather than cutting it off after a word.
+                # so the narrow column shows the text rather than cutting it off after a word; the time column is
+                # the stride (at most a few hundred), not the step, whose ticks (up to 8 digits: sessions count
+                # from multiples of 10^7) the column cut to their first digit. Clicking a line still moves the
+                # time cursor there.
                 rrb.TextLogView(name="log", origin=EVENTS,
-                                columns=rrb.TextLogColumns(timeline_columns=["step"],
+                                columns=rrb.TextLogColumns(timeline_columns=["stride"],
                                                            text_log_columns=["loglevel", "body"])),
-                row_shares=[3, 1.4, 4],
+                row_shares=[3, 1.8, 4],
             ),
             rrb.Vertical(
                 rrb.Grid(*joints, grid_columns=3, name="joint angles"),
