@@ -124,8 +124,8 @@ def agent_path(leg: str, joint: str, series: str) -> str:
 
 def blueprint():
     """The default layout, on the ``step`` timeline: the 3D scene following the torso | the torso camera with its
-    detections over the plots' key and the event log | one plot per joint (both legs) over each learning joint's signals (reward,
-    random value, explored) and its Q values, each on its own scale."""
+    detections over the plots' key and the event log | one plot per joint (both legs) over each learning joint's
+    signals (reward, random value, explored) and its Q values, each on its own scale."""
     import rerun.blueprint as rrb
 
     tracked = body_path(TRACKED_BODY)
