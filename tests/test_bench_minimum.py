@@ -10,7 +10,7 @@ from biplab.rl import AgentConfig, JointAgent
 def test_the_oracle_lands_nearest_the_goal_and_counts_the_episode():
     base = JointAgent(AgentConfig(lo_deg=-40.0, hi_deg=40.0), np.random.default_rng(0), name="left_knee")
     agent = OracleAgent.from_state_dict(base.state_dict())  # the same tables and generator state
-    assert list(agent.increments) == [-9.0, -6.0, -3.0, 3.0, 6.0, 9.0]  # the default: 9 deg, three per side
+    assert list(agent.increments) == [-6.0, -4.0, -2.0, 2.0, 4.0, 6.0]  # the default: 6 deg, three per side
     agent.begin_episode(-30.0, 0.0, "learn")
     angle, sent = -30.0, []
     while True:
@@ -19,11 +19,11 @@ def test_the_oracle_lands_nearest_the_goal_and_counts_the_episode():
         angle += d.increment_deg  # a plant that moves the whole increment
         if agent.observe(angle).reached_goal:
             break
-    assert sent == [9.0, 9.0, 9.0, 3.0]  # -30 -> -21 -> -12 -> -3 -> 0: no step overshoots
+    assert sent == [6.0, 6.0, 6.0, 6.0, 6.0]  # -30 -> -24 -> -18 -> -12 -> -6 -> 0
     summary = agent.end_episode()
-    assert summary.iterations == 4 and summary.reached_goal
+    assert summary.iterations == 5 and summary.reached_goal
     agent.begin_episode(10.0, 0.0, "execute")
-    assert agent.act(10.0).increment_deg == -9.0  # to 1 deg off
+    assert agent.act(10.0).increment_deg == -6.0  # to 4 deg off
     base.begin_episode(10.0, 0.0, "execute")
     assert base.act(10.0).source == "fallback"  # JointAgent itself is untouched: its empty table has no entry
 

@@ -17,7 +17,7 @@ def test_agent_defaults_equal_the_experiment_defaults():
     # its servo's rate, at most 4 deg a 10 ms tick (issue 11)
     shared -= {"max_step_deg"}
     assert {k: getattr(agent, k) for k in shared} == {k: getattr(experiment, k) for k in shared}
-    assert agent.max_step_deg == experiment.action_deg == 9.0 and experiment.max_step_deg == 2.0
+    assert agent.max_step_deg == experiment.action_deg == 6.0 and experiment.max_step_deg == 2.0
     assert (agent.algorithm, agent.dt_s) == ("paper_decay", 0.01)
     assert agent.dt_s == walk_to_object.CONTROL_TIMESTEP
 

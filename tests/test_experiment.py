@@ -28,6 +28,9 @@ TINY = dict(strides=(2,), vision=False, seed=3)
     ("physics_timestep_s", 0.005, "physics_timestep_s: .*half the soles' contact time constant"),
     ("physics_timestep_s", 0.0, "physics_timestep_s"),
     ("stop_from_feet", 1, "stop_from_feet must be true or false, got 1"),
+    ("epsilon_decay_strides", -1, "epsilon_decay_strides must be a non-negative integer"),
+    ("epsilon_decay_strides", 2.5, "epsilon_decay_strides must be a non-negative integer"),
+    ("epsilon_decay_strides", True, "epsilon_decay_strides must be a non-negative integer"),
 ])
 def test_config_validation_names_the_field(field, value, match):
     with pytest.raises(ValueError, match=match):
@@ -49,6 +52,25 @@ def test_a_recorded_config_without_a_timestep_is_the_1_ms_it_ran_at():
     assert ExperimentConfig().physics_timestep_s == 0.002
     assert ExperimentConfig.from_recorded({"seed": 4}).physics_timestep_s == 0.001
     assert ExperimentConfig.from_recorded(ExperimentConfig().to_dict()).physics_timestep_s == 0.002
+
+
+def test_every_session_ends_its_learning_at_the_epsilon_of_a_25_stride_session():
+    # epsilon_decay = 0.99 is per episode of a 25-stride session: 0.9 * 0.99 ** 25 = 0.70 after its 25 episodes.
+    # A 100-stride session decays by 0.99 ** (25 / 100) = 0.997490 per episode, which after 100 episodes is the
+    # same 0.9 * 0.99 ** 25; a 50-stride one by 0.99 ** 0.5 = 0.994987.
+    config = ExperimentConfig()
+    assert config.epsilon_decay_for(25) == 0.99
+    assert config.epsilon_decay_for(100) == pytest.approx(0.997490, abs=1e-6)
+    assert config.epsilon_decay_for(50) == pytest.approx(0.994987, abs=1e-6)
+    for n in (25, 50, 75, 100):
+        assert 0.9 * config.epsilon_decay_for(n) ** n == pytest.approx(0.9 * 0.99**25)  # 0.7001
+    assert ExperimentConfig(epsilon_decay_strides=0).epsilon_decay_for(100) == 0.99  # per episode, as before
+    assert ExperimentConfig.from_recorded({"seed": 4}).epsilon_decay_strides == 0  # runs before the field
+    # The session hands its own length to its agents.
+    session = loop.Session(ExperimentConfig(strides=(100,), vision=False), 0, np.random.SeedSequence(0), "t",
+                           MemorySink())
+    decays = [a.config.epsilon_decay for a in session.agents.values()]
+    assert len(decays) == 6 and decays == [pytest.approx(0.997490, abs=1e-6)] * 6
 
 
 def test_a_recorded_config_from_before_the_backed_up_lookup_and_steering_resumes_as_it_ran():

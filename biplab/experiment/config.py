@@ -22,7 +22,8 @@ LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_
 # The value each field added since the first recorded runs had before it existed (``from_recorded``).
 LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_value": "absorbing",
           "obstacle_clearance_m": 0.0, "target_clearance_m": 0.0,
-          "vision_relabel": False, "vision_keep_clearer": False, "stop_from_feet": False}
+          "vision_relabel": False, "vision_keep_clearer": False, "stop_from_feet": False,
+          "epsilon_decay_strides": 0}
 VISION_FRAMES = ("step", "rate")
 
 
@@ -41,7 +42,14 @@ class ExperimentConfig:
     algorithm: str = "paper_decay"
     joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
     epsilon: float = 0.9
-    epsilon_decay: float = 0.99  # per learning episode: slow enough that 25 strides still explore
+    epsilon_decay: float = 0.99  # per learning episode of an epsilon_decay_strides session (below)
+    # The exploration schedule spans each session's learning phase, as cleanrl's spans a whole run: a session of n
+    # strides decays epsilon by epsilon_decay ** (epsilon_decay_strides / n) per learning episode, so that each
+    # session's learning ends at the epsilon a 25-stride one ends at (0.9 * 0.99 ** 25 = 0.70) and the four
+    # sessions learn on one schedule stretched to their length. Decayed by 0.99 per episode whatever the length,
+    # the 100-stride session ended at 0.33 and its learning median came within 2x of execution's (README).
+    # 0: epsilon_decay per episode whatever the session's length (runs recorded before this field).
+    epsilon_decay_strides: int = 25
     gamma: float = 0.9  # the paper's lambda/gamma
     learning_rate: float = 0.5  # alpha of eq. (6)
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree
@@ -56,9 +64,12 @@ class ExperimentConfig:
     # An agent's iteration (the paper's: an action, then the joint moves to its next stable state): the action
     # steps the joint's target by up to action_deg (increments_per_side evenly spaced magnitudes a side); each 10 ms
     # tick the servo command leads the measured angle toward it by at most max_step_deg (200 deg/s); the iteration
-    # ends when the joint is within settle_deg of the target, or after iteration_max_s.
+    # ends when the joint is within settle_deg of the target, or after iteration_max_s. The actions (2, 4 and 6 deg
+    # a side) are whole 2-degree bins: where the servo lands on its target, an action from a bin always lands the
+    # same number of bins on, where 3 and 9 deg (1.5 and 4.5 bins, the actions before) land in one of two bins by
+    # where in its bin the joint started (README "How learning meets walking").
     max_step_deg: float = 2.0
-    action_deg: float = 9.0
+    action_deg: float = 6.0
     increments_per_side: int = 3
     settle_deg: float = 0.5
     iteration_max_s: float = 0.5
@@ -141,6 +152,10 @@ class ExperimentConfig:
         if self.reward_form not in REWARD_FORMS:
             raise ValueError(f"reward_form: unknown {self.reward_form!r}; known: {', '.join(REWARD_FORMS)}")
         object.__setattr__(self, "joint_order", validate_joint_order(self.joint_order))
+        k = self.epsilon_decay_strides
+        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+            raise ValueError(f"epsilon_decay_strides must be a non-negative integer (0: epsilon_decay per episode "
+                             f"whatever the session's length), got {k!r}")
         for name in ("epsilon", "epsilon_decay", "gamma"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
@@ -193,8 +208,14 @@ class ExperimentConfig:
         """The phases each session walks: learning, then execution unless ``execute`` is false."""
         return ("learn", "execute") if self.execute else ("learn",)
 
-    def agent_config(self, leg: str, joint: str, control_dt: float) -> AgentConfig:
-        """Return the agent config of one joint.
+    def epsilon_decay_for(self, n_strides: int | None) -> float:
+        """The per-learning-episode decay of epsilon in a session of ``n_strides`` (None: ``epsilon_decay``)."""
+        if not self.epsilon_decay_strides or n_strides is None:
+            return self.epsilon_decay
+        return self.epsilon_decay ** (self.epsilon_decay_strides / n_strides)
+
+    def agent_config(self, leg: str, joint: str, control_dt: float, n_strides: int | None = None) -> AgentConfig:
+        """Return the agent config of one joint (in a session of ``n_strides``, which sets its epsilon decay).
 
         The agent's angle is measured from the episode's goal (see ``biplab.experiment.loop``), so its state space
         spans minus to plus the width of the joint's Table 2 range, and its goal is 0.
@@ -203,7 +224,7 @@ class ExperimentConfig:
         span = hi - lo
         return AgentConfig(algorithm=self.algorithm, lo_deg=-span, hi_deg=span, bin_width_deg=self.bin_width_deg,
                            max_step_deg=self.action_deg, increments_per_side=self.increments_per_side,
-                           epsilon=self.epsilon, epsilon_decay=self.epsilon_decay,
+                           epsilon=self.epsilon, epsilon_decay=self.epsilon_decay_for(n_strides),
                            learning_rate=self.learning_rate, gamma=self.gamma, reward_alpha=self.reward_alpha,
                            reward_form=self.reward_form, goal_tolerance_deg=self.goal_tolerance_deg,
                            lookup_values=self.lookup_values, goal_value=self.goal_value,

@@ -121,7 +121,7 @@ class Session:
         self.walker.landing_wait = self._swing_owner  # a stride's step holds for its swing leg's agents
         self.agents = {}
         for (leg, joint), ss in zip(((leg, joint) for leg in body.LEGS for joint in body.RL_JOINTS), agent_seeds):
-            self.agents[(leg, joint)] = JointAgent(config.agent_config(leg, joint, self.dt),
+            self.agents[(leg, joint)] = JointAgent(config.agent_config(leg, joint, self.dt, n_strides),
                                                    np.random.default_rng(ss), name=f"{leg}_{joint}")
         self.goal_fn = VisionGoal(rate_hz=config.vision_rate_hz, on_plan=config.vision_frames == "step",
                                   relabel=config.vision_relabel, keep_clearer=config.vision_keep_clearer

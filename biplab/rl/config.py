@@ -65,10 +65,10 @@ class AgentConfig:
     hi_deg: float = 100.0
     bin_width_deg: float = 2.0
     # Actions: angle increments (deg), increments_per_side evenly spaced magnitudes up to max_step_deg on
-    # each side of 0. The experiment's agents step their joint's target by them (its action_deg: 3, 6 and 9 deg,
-    # each landing within the 2 deg goal tolerance from its own band of distances); a servo then moves the joint
-    # there at its own rate (the experiment's max_step_deg a tick).
-    max_step_deg: float = 9.0
+    # each side of 0. The experiment's agents step their joint's target by them (its action_deg: 2, 4 and 6 deg,
+    # one, two and three 2-degree bins, each landing within the 2 deg goal tolerance from its own band of
+    # distances); a servo then moves the joint there at its own rate (the experiment's max_step_deg a tick).
+    max_step_deg: float = 6.0
     increments_per_side: int = 3
     # Whether "hold" (increment 0) is an action; off by default, since holding never nears the goal.
     include_zero_action: bool = False
