@@ -65,6 +65,8 @@ def test_every_session_ends_its_learning_at_the_epsilon_of_a_25_stride_session()
     for n in (25, 50, 75, 100):
         assert 0.9 * config.epsilon_decay_for(n) ** n == pytest.approx(0.9 * 0.99**25)  # 0.7001
     assert ExperimentConfig(epsilon_decay_strides=0).epsilon_decay_for(100) == 0.99  # per episode, as before
+    # paper_threshold's threshold is the constant epsilon * epsilon_decay (0.891), whatever the session's length
+    assert ExperimentConfig(algorithm="paper_threshold").epsilon_decay_for(100) == 0.99
     assert ExperimentConfig.from_recorded({"seed": 4}).epsilon_decay_strides == 0  # runs before the field
     # The session hands its own length to its agents.
     session = loop.Session(ExperimentConfig(strides=(100,), vision=False), 0, np.random.SeedSequence(0), "t",

@@ -12,6 +12,7 @@ import tomllib
 from typing import Any, Mapping
 
 from biplab.rl import AgentConfig, validate_joint_order
+from biplab.rl.algorithms import get_algorithm
 from biplab.rl.config import ALGORITHM_NAMES, REWARD_FORMS
 from biplab.sim import body
 from biplab.sim.walk_to_object import check_timestep
@@ -209,8 +210,9 @@ class ExperimentConfig:
         return ("learn", "execute") if self.execute else ("learn",)
 
     def epsilon_decay_for(self, n_strides: int | None) -> float:
-        """The per-learning-episode decay of epsilon in a session of ``n_strides`` (None: ``epsilon_decay``)."""
-        if not self.epsilon_decay_strides or n_strides is None:
+        """The per-learning-episode decay of epsilon in a session of ``n_strides`` (None: ``epsilon_decay``; so
+        too for an algorithm whose threshold does not decay, ``paper_threshold``'s constant epsilon * decay)."""
+        if not self.epsilon_decay_strides or n_strides is None or not get_algorithm(self.algorithm).anneals:
             return self.epsilon_decay
         return self.epsilon_decay ** (self.epsilon_decay_strides / n_strides)
 

@@ -64,6 +64,9 @@ class Algorithm:
     repeats_update: bool = False
     # True: world_changed() resets the tables and the exploration schedule (restart_oracle).
     restarts: bool = False
+    # True: the threshold decays with every learning episode (epsilon * epsilon_decay ** k), so a longer learning
+    # phase may take a slower decay (the experiment's epsilon_decay_strides); False: one constant threshold.
+    anneals: bool = True
 
     def explores(self, u: float, threshold: float) -> bool:
         """Whether the draw u means exploring under this rule's threshold."""
@@ -77,7 +80,8 @@ class Algorithm:
 
 
 ALGORITHMS: dict[str, Algorithm] = {
-    "paper_threshold": Algorithm("paper_threshold", _paper_threshold, exploit_below=True, forgets=False),
+    "paper_threshold": Algorithm("paper_threshold", _paper_threshold, exploit_below=True, forgets=False,
+                                 anneals=False),
     "paper_decay": Algorithm("paper_decay", _textbook_epsilon, exploit_below=False, forgets=True),
     "q_learning": Algorithm("q_learning", _textbook_epsilon, exploit_below=False, forgets=False),
     "q_decay": Algorithm("q_decay", _textbook_epsilon, exploit_below=False, forgets=False, decays_per_tick=True),
