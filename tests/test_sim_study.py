@@ -34,3 +34,15 @@ def test_study_cli_runs_one_configuration_and_rejects_bad_input():
         bad = subprocess.run([sys.executable, "-m", "biplab.sim.study", *args], capture_output=True, text=True)
         assert bad.returncode == 2, args
         assert len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+
+
+def test_toe_out_swing_travel_moves_the_swing_sole_two_step_lengths():
+    # The gait's double support has the front foot step_m ahead; a straight step puts the rear foot step_m ahead of
+    # the other, so its sole travels 2 * step_m from lift-off to the end of the swing (landings perturbed by 5 mm).
+    travel = study.toe_out_swing_travel(step_lengths=(0.10,), steps=2)
+    (row,) = travel.values()
+    assert row["swing_sole_travel_m"] == pytest.approx(0.20, abs=0.012)
+    for leg in ("swing_leg_deg", "stance_leg_deg"):
+        assert set(row[leg]) == {"hip_yaw", "hip_roll", "hip_pitch", "knee_pitch", "ankle_pitch"}
+        assert all(v >= 0 for v in row[leg].values())
+    assert row["margin_at_lift_mm"] > 0  # the gait's own step lifts off with the CoM inside the stance sole

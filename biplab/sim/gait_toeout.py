@@ -680,7 +680,7 @@ def _trial_start(model: mj.MjModel, planner: ToeOutPlanner, q: np.ndarray, rng: 
     return data
 
 
-def _straight_landing(gait: ToeOutGait, feet: dict, swing: str, length: float, rng: np.random.Generator) -> tuple:
+def straight_landing(gait: ToeOutGait, feet: dict, swing: str, length: float, rng: np.random.Generator) -> tuple:
     """Return the swing foot's foothold for a straight step: ``length`` ahead of the stance sole, half the stance
     width to its own side of the mid-plane, toed out, perturbed by 5 mm."""
     stance = "left" if swing == "right" else "right"
@@ -731,7 +731,7 @@ def walk_trial(steps: int = 10, seed: int = 0, gait: ToeOutGait | None = None, g
         # From side by side (after the pivots) the first step is a half step: a full one leaves too little of the new
         # front sole under the CoM beside the wide, pivoted rear foot (python -m biplab.sim.study's stance margins).
         length = gait.step_m / 2 if (from_start_pose and step == 0) else gait.step_m
-        keys, _ = planner.step(q, feet, swing, _straight_landing(gait, feet, swing, length, rng))
+        keys, _ = planner.step(q, feet, swing, straight_landing(gait, feet, swing, length, rng))
         at = playback.play(keys, planner.phase_of)
         if at is not None:
             fall_at = f"step {step} {planner.phase_of(at)}"

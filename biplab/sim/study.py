@@ -8,9 +8,10 @@ configuration reports its falls and its cart-table ZMP-inside ratio per seed. Se
 
 Beside them, the quasi-static toe-out gait (``biplab.sim.gait_toeout``) as scripted trials on the raw model: from
 the paper's start pose (both feet pivot out first) or from its toed-out double-support stance, ``2 x --strides``
-straight steps at rest-to-rest speed (no targets, no turning: the walker does not use it yet), each seed perturbing
-the start pose and the landings; with its ablations (no sag compensation, at the default and at stiffer servo gains)
-and parameter variants.
+straight steps at rest-to-rest speed (no targets, no turning: ``ToeOutWalker`` steers it on the walk command), each
+seed perturbing the start pose and the landings; with its ablations (no sag compensation, at the default and at stiffer servo gains)
+and parameter variants; and, planned on the kinematic model, which joints carry that gait's swing
+(``toe_out_swing_travel``: on it the stance leg moves the swing foot, not the swing leg's own pitch joints).
 """
 
 from __future__ import annotations
@@ -196,6 +197,59 @@ def double_support_margins() -> dict[str, float]:
     return out
 
 
+SWING_TRAVEL_STEPS_M = (0.10, 0.15, 0.20)  # the gait's step (0.10) and two longer ones
+
+
+def toe_out_swing_travel(step_lengths: tuple = SWING_TRAVEL_STEPS_M, steps: int = 3) -> dict:
+    """Return which joints carry the toe-out gait's swing: for each step length, the mean change (deg) of every
+    joint of the swing leg and of the stance leg from lift-off to the end of the swing phase (the pose from which
+    the foot is lowered), over ``steps`` straight steps planned on the default body from the gait's walking stance;
+    the swing sole's horizontal travel over the same keys (m); and the planned CoM margin inside the stance sole at
+    lift-off (mm; negative: the rear foot cannot lift quasi-statically).
+
+    Kinematics only (the planner's whole-body IK; no physics): it asks whether a joint agent owning the swing leg's
+    hip pitch, knee and ankle would move them on the paper's scale (hip -15 -> 15 deg) on this gait.
+    """
+    from biplab.sim import walk_to_object
+
+    model = walk_to_object.build_spec("10dof").compile()
+    out = {}
+    for step_m in step_lengths:
+        gait_config = gait_toeout.ToeOutGait(step_m=step_m)
+        planner = gait_toeout.ToeOutPlanner(model, gait_config)
+        names = [model.joint(j).name for j in planner.ik.hinges]
+        keys_in = lambda seconds: max(1, int(round(seconds / gait_config.key_dt)))
+        lift = keys_in(gait_config.shift_s) + keys_in(gait_config.unload_s) + keys_in(gait_config.lift_s) - 1
+        swing_end = lift + keys_in(gait_config.swing_s)
+        feet = planner.stance(0.0)
+        q, swing = planner.initial(feet), "right"
+        rng = np.random.default_rng(0)
+        change = {"swing": {}, "stance": {}}
+        sole_travel, lift_margin = [], []
+        for _ in range(steps):
+            stance = "left" if swing == "right" else "right"
+            keys, new_feet = planner.step(q, feet, swing,
+                                          gait_toeout.straight_landing(gait_config, feet, swing, step_m, rng))
+            delta = np.degrees(keys[swing_end][0][planner.ik.qadr] - keys[lift][0][planner.ik.qadr])
+            for name, d in zip(names, delta):
+                leg, joint = name.split("_", 1)
+                change["swing" if leg == swing else "stance"].setdefault(joint, []).append(abs(float(d)))
+            soles = []
+            for k in (lift, swing_end):
+                planner.ik.set(keys[k][0])
+                soles.append(planner.ik.sole_pose(swing)[0][:2])
+            sole_travel.append(float(np.linalg.norm(soles[1] - soles[0])))
+            lift_margin.append(planner.margin_at_lift * 1000)
+            q, feet, swing = keys[-1][0], new_feet, stance
+        out[f"step_{step_m:.2f}_m"] = {
+            "swing_leg_deg": {j: round(float(np.mean(v)), 1) for j, v in change["swing"].items()},
+            "stance_leg_deg": {j: round(float(np.mean(v)), 1) for j, v in change["stance"].items()},
+            "swing_sole_travel_m": round(float(np.mean(sole_travel)), 3),
+            "margin_at_lift_mm": round(float(np.mean(lift_margin)), 1),
+        }
+    return out
+
+
 def flat_sole_margin(design: body.Design) -> float:
     """Return how far the CoM lies inside (+) or outside (-) a flat stance sole's inner edge at the start pose (m).
 
@@ -272,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         "com_to_flat_sole_inner_edge_m": margins,
         "best_ten_dof": None if best is None else {k: best[k] for k in ("name", "falls", "zmp_inside_ratio")},
         "double_support_com_margin_m": double_support_margins() if trials else {},
+        "toe_out_swing_travel": toe_out_swing_travel() if trials else {},
         "toe_out_trials": len(trial_rows),
         "toe_out_trials_without_falls_and_zmp_inside_0_95": sum(r["falls_total"] == 0 and r["zmp_inside_min"] >= 0.95
                                                                 for r in trial_rows),
@@ -295,6 +350,12 @@ def main(argv: list[str] | None = None) -> int:
                   f"{result['ten_dof_without_falls_and_zmp_inside_0_95']}")
         for name, margin in result["double_support_com_margin_m"].items():
             print(f"stance {name}: with both soles flat the CoM gets {margin * 1000:+.1f} mm inside the left sole")
+        for steps, travel in result["toe_out_swing_travel"].items():
+            swing_leg, stance_leg = travel["swing_leg_deg"], travel["stance_leg_deg"]
+            print(f"toe-out {steps}, lift-off to the end of the swing: swing leg hip pitch {swing_leg['hip_pitch']}, "
+                  f"knee {swing_leg['knee_pitch']}, ankle {swing_leg['ankle_pitch']} deg; stance leg hip pitch "
+                  f"{stance_leg['hip_pitch']}, knee {stance_leg['knee_pitch']}, ankle {stance_leg['ankle_pitch']} deg; "
+                  f"swing sole {travel['swing_sole_travel_m']} m; CoM margin at lift-off {travel['margin_at_lift_mm']} mm")
         if trial_rows:
             print(f"toe-out trials ({2 * args.strides} straight steps, no targets): "
                   f"{result['toe_out_trials_without_falls_and_zmp_inside_0_95']} of {len(trial_rows)} without a fall "
