@@ -9,8 +9,8 @@ configuration reports its falls and its cart-table ZMP-inside ratio per seed. Se
 Beside them, the quasi-static toe-out gait (``biplab.sim.gait_toeout``) as scripted trials on the raw model: from
 the paper's start pose (both feet pivot out first) or from its toed-out double-support stance, ``2 x --strides``
 straight steps at rest-to-rest speed (no targets, no turning: ``ToeOutWalker`` steers it on the walk command), each
-seed perturbing the start pose and the landings; with its ablations (no sag compensation, at the default and at stiffer servo gains)
-and parameter variants; and, planned on the kinematic model, which joints carry that gait's swing
+seed perturbing the start pose and the landings; with its ablations (no sag compensation, at the default and at
+stiffer servo gains) and parameter variants; and, planned on the kinematic model, which joints carry that gait's swing
 (``toe_out_swing_travel``: on it the stance leg moves the swing foot, not the swing leg's own pitch joints).
 """
 
@@ -355,7 +355,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"toe-out {steps}, lift-off to the end of the swing: swing leg hip pitch {swing_leg['hip_pitch']}, "
                   f"knee {swing_leg['knee_pitch']}, ankle {swing_leg['ankle_pitch']} deg; stance leg hip pitch "
                   f"{stance_leg['hip_pitch']}, knee {stance_leg['knee_pitch']}, ankle {stance_leg['ankle_pitch']} deg; "
-                  f"swing sole {travel['swing_sole_travel_m']} m; CoM margin at lift-off {travel['margin_at_lift_mm']} mm")
+                  f"swing sole {travel['swing_sole_travel_m']} m; "
+                  f"CoM margin at lift-off {travel['margin_at_lift_mm']} mm")
         if trial_rows:
             print(f"toe-out trials ({2 * args.strides} straight steps, no targets): "
                   f"{result['toe_out_trials_without_falls_and_zmp_inside_0_95']} of {len(trial_rows)} without a fall "
