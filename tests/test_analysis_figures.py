@@ -154,3 +154,13 @@ def test_every_view_returns_a_defined_order(db):
     assert rows == sorted(rows, key=lambda r: (r[0], r[1], jo[r[2]], r[3] == "execute"))
     (tick,) = con.execute("SELECT DISTINCT tick_s FROM run_tick").fetchall()
     assert tick == (0.01,)
+
+
+def test_the_reports_reach_sentence_uses_each_joints_own_largest_action():
+    from biplab.analysis.report import _joint_step
+
+    ankle4 = {"action_deg": 6.0, "joint_action_deg": {"ankle": 4.0}}
+    assert _joint_step([ankle4, ankle4], "ankle", 6.0) == 4.0
+    assert _joint_step([ankle4], "hip", 6.0) == 6.0
+    assert _joint_step([{"action_deg": 6.0}], "ankle", 6.0) == 6.0  # a run from before the field
+    assert _joint_step([ankle4, {"action_deg": 6.0, "joint_action_deg": {}}], "ankle", 6.0) is None  # they differ

@@ -1,5 +1,6 @@
 """The experiment: config validation, a tiny end-to-end run into DuckDB, its schedule and its determinism."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -10,6 +11,7 @@ import pytest
 from biplab.experiment import loop
 from biplab.experiment.config import ExperimentConfig
 from biplab.record import DuckDBSink, MemorySink
+from biplab.rl.core import increments_of
 
 TINY = dict(strides=(2,), vision=False, seed=3)
 
@@ -31,6 +33,10 @@ TINY = dict(strides=(2,), vision=False, seed=3)
     ("epsilon_decay_strides", -1, "epsilon_decay_strides must be a non-negative integer"),
     ("epsilon_decay_strides", 2.5, "epsilon_decay_strides must be a non-negative integer"),
     ("epsilon_decay_strides", True, "epsilon_decay_strides must be a non-negative integer"),
+    ("joint_action_deg", {"toe": 2.0}, "joint_action_deg: unknown joint\\(s\\) toe; known: hip, knee, ankle"),
+    ("joint_action_deg", {"ankle": 3.0}, "joint_action_deg.ankle must be a whole number of .* \\(2 deg\\), got 3"),
+    ("joint_action_deg", {"ankle": 0.0}, "joint_action_deg.ankle must be positive, got 0"),
+    ("joint_action_deg", [4.0], "joint_action_deg must be a table of joint -> degrees"),
 ])
 def test_config_validation_names_the_field(field, value, match):
     with pytest.raises(ValueError, match=match):
@@ -73,6 +79,27 @@ def test_every_session_ends_its_learning_at_the_epsilon_of_a_25_stride_session()
                            MemorySink())
     decays = [a.config.epsilon_decay for a in session.agents.values()]
     assert len(decays) == 6 and decays == [pytest.approx(0.997490, abs=1e-6)] * 6
+
+
+def test_a_joint_action_table_keeps_the_2_degree_spacing_for_that_joint_alone():
+    # action_deg 6 with 3 increments a side: 2-degree spacing, -6 .. 6 for every joint by default. joint_action_deg
+    # {ankle = 4} keeps the spacing for the ankle: 4 / 2 = 2 increments a side, -4, -2, 2, 4; {hip = 8}: 4 a side.
+    def increments(config, joint):
+        return increments_of(config.agent_config("left", joint, 0.01)).tolist()
+
+    assert {j: increments(ExperimentConfig(), j) for j in ("hip", "knee", "ankle")} == {
+        j: [-6, -4, -2, 2, 4, 6] for j in ("hip", "knee", "ankle")}
+    config = ExperimentConfig(joint_action_deg={"ankle": 4.0})
+    assert {j: increments(config, j) for j in ("hip", "knee", "ankle")} == {
+        "hip": [-6, -4, -2, 2, 4, 6], "knee": [-6, -4, -2, 2, 4, 6], "ankle": [-4, -2, 2, 4]}
+    assert increments(ExperimentConfig(joint_action_deg={"hip": 8}), "hip") == [-8, -6, -4, -2, 2, 4, 6, 8]
+    assert ExperimentConfig.from_recorded(config.to_dict()).joint_action_deg == {"ankle": 4.0}
+    assert ExperimentConfig.from_recorded({"seed": 4}).joint_action_deg == {}  # runs before the field: 6 everywhere
+    # The session's agents get them.
+    session = loop.Session(dataclasses.replace(config, strides=(1,), vision=False), 0, np.random.SeedSequence(0),
+                           "t", MemorySink())
+    assert {name: agent.increments.max() for name, agent in session.agents.items()} == {
+        (leg, j): 4.0 if j == "ankle" else 6.0 for leg in ("left", "right") for j in ("hip", "knee", "ankle")}
 
 
 def test_a_recorded_config_from_before_the_backed_up_lookup_and_steering_resumes_as_it_ran():

@@ -7,16 +7,18 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 
 import duckdb
 import psutil
 import pytest
 
+from biplab.experiment.config import ExperimentConfig
 from biplab.record import DuckDBSink
 from biplab.record.schema import DATA_TABLES, TABLES
 from biplab.record.synthetic import synthetic_episode, synthetic_run
 from biplab.sweep import merge, task
-from biplab.sweep.plan import make_plan, parse_seeds, parse_set
+from biplab.sweep.plan import make_plan, parse_seeds, parse_set, toml_text
 
 PLAN = ["--seeds", "0-1", "--algorithms", "q_learning", "--strides", "3", "--no-vision"]
 RUN_IDS = ["q_learning-s0", "q_learning-s1"]
@@ -198,6 +200,16 @@ def test_seed_ranges_and_set_values():
     assert plan.tasks[1].config["epsilon"] == 0.8 and plan.tasks[1].config["seed"] == 1
     with pytest.raises(ValueError, match="unknown key"):
         make_plan([0], None, None, None, {"epsilonn": 0.8})
+
+
+def test_a_runs_config_file_spells_a_table_as_toml_and_reads_back_the_same():
+    # joint_action_deg is a table: JSON's {"ankle": 4.0} is not TOML; the file a run reads must parse to the config.
+    plan = make_plan([0], None, None, None, parse_set(["joint_action_deg={ankle = 4.0, knee = 4.0}"]))
+    (t,) = plan.tasks
+    text = toml_text(t.config)
+    assert 'joint_action_deg = {"ankle" = 4.0, "knee" = 4.0}' in text.splitlines()
+    assert tomllib.loads(text) == t.config
+    assert ExperimentConfig.from_mapping(tomllib.loads(text)).joint_action_deg == {"ankle": 4.0, "knee": 4.0}
 
 
 def test_cost_scales_the_measured_runs(reference):

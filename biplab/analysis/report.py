@@ -98,6 +98,16 @@ def _config_value(runs_config: list[dict], name: str):
     return values.pop() if len(values) == 1 else None
 
 
+def _joint_step(runs_config: list[dict], joint: str, step):
+    """A joint's largest action (deg): its ``joint_action_deg`` where the runs name one, ``step`` where none does,
+    None where they disagree."""
+    values = {(c.get("joint_action_deg") or {}).get(joint) for c in runs_config}
+    if len(values) != 1:
+        return None
+    value = values.pop()
+    return step if value is None else value
+
+
 def _iterations(n: int) -> str:
     return f"{n} iteration" + ("" if n == 1 else "s")
 
@@ -125,7 +135,7 @@ def departures(con, runs) -> dict[tuple[str, str], list[str]]:
             if n:
                 said = _max_sentence(hi, PAPER[phase], [c for c in cap_rows if c["joint"] == joint])
                 if lo < PAPER[phase][1]:
-                    said += [_min_sentence(con, where, lo, PAPER[phase][1], tol, step)]
+                    said += [_min_sentence(con, where, lo, PAPER[phase][1], tol, _joint_step(configs, joint, step))]
                 out[(joint, phase)] = said
     return out
 

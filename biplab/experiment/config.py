@@ -72,6 +72,11 @@ class ExperimentConfig:
     max_step_deg: float = 2.0
     action_deg: float = 6.0
     increments_per_side: int = 3
+    # A joint's largest action where it is not action_deg (a table, e.g. {ankle = 4.0}), its increments spaced as
+    # action_deg's (2 deg: whole bins), so 4 deg is 2 and 4 a side. Empty by default: 4-degree ankle actions, tried
+    # against the ankle's learning median coming within 2x of its execution's, made its learning fall less often
+    # (README "How learning meets walking").
+    joint_action_deg: Mapping[str, float] = dataclasses.field(default_factory=dict)
     settle_deg: float = 0.5
     iteration_max_s: float = 0.5
     # No action sets a target further than this outside the span from the episode's start to its goal (the joint's
@@ -172,6 +177,7 @@ class ExperimentConfig:
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be 0 (off) or positive, got {value!r}")
+        self._check_joint_actions()
         if self.vision_frames not in VISION_FRAMES:
             raise ValueError(f"vision_frames: unknown {self.vision_frames!r}; known: {', '.join(VISION_FRAMES)}")
         body.check_variant(self.variant)
@@ -181,6 +187,27 @@ class ExperimentConfig:
             raise ValueError(f"physics_timestep_s: {exc}") from None
         self.agent_config("left", "hip", control_dt=0.01)  # the agents' own checks (e.g. gamma < 1)
         self._check_change()
+
+    def _check_joint_actions(self) -> None:
+        if not isinstance(self.joint_action_deg, Mapping):
+            raise ValueError(f"joint_action_deg must be a table of joint -> degrees, got {self.joint_action_deg!r}")
+        actions = dict(self.joint_action_deg)
+        unknown = sorted(set(actions) - set(body.RL_JOINTS))
+        if unknown:
+            raise ValueError(f"joint_action_deg: unknown joint(s) {', '.join(unknown)}; known: "
+                             f"{', '.join(body.RL_JOINTS)}")
+        spacing = self.action_deg / self.increments_per_side
+        for joint, value in actions.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"joint_action_deg.{joint} must be positive, got {value!r}")
+            if abs(value / spacing - round(value / spacing)) > 1e-9:
+                raise ValueError(f"joint_action_deg.{joint} must be a whole number of action_deg / "
+                                 f"increments_per_side ({spacing:g} deg), got {value!r}")
+        object.__setattr__(self, "joint_action_deg", {joint: float(v) for joint, v in actions.items()})
+
+    def action_deg_for(self, joint: str) -> float:
+        """The largest action of ``joint`` (deg): ``joint_action_deg``'s where it names the joint, else action_deg."""
+        return self.joint_action_deg.get(joint, self.action_deg)
 
     def _check_change(self) -> None:
         for name in ("execute", "vision_relabel", "vision_keep_clearer", "stop_from_feet"):
@@ -224,8 +251,11 @@ class ExperimentConfig:
         """
         lo, hi = body.joint_ranges(variant=self.variant)[f"{leg}_{body.RL_DOF[joint]}"]
         span = hi - lo
+        action = self.action_deg_for(joint)
+        per_side = self.increments_per_side if action == self.action_deg else \
+            round(action * self.increments_per_side / self.action_deg)
         return AgentConfig(algorithm=self.algorithm, lo_deg=-span, hi_deg=span, bin_width_deg=self.bin_width_deg,
-                           max_step_deg=self.action_deg, increments_per_side=self.increments_per_side,
+                           max_step_deg=action, increments_per_side=per_side,
                            epsilon=self.epsilon, epsilon_decay=self.epsilon_decay_for(n_strides),
                            learning_rate=self.learning_rate, gamma=self.gamma, reward_alpha=self.reward_alpha,
                            reward_form=self.reward_form, goal_tolerance_deg=self.goal_tolerance_deg,

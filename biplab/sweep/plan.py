@@ -121,6 +121,14 @@ def make_plan(seeds: list[int], algorithms: list[str] | None, strides: list[int]
 
 
 def toml_text(config: dict) -> str:
-    """A config dict as TOML (its values are numbers, booleans, strings and lists of them: JSON spells them as
-    TOML does)."""
-    return "".join(f"{key} = {json.dumps(value)}\n" for key, value in config.items())
+    """A config dict as TOML: numbers, booleans, strings and lists of them as JSON spells them (as TOML does), and
+    tables (``joint_action_deg``) as inline tables."""
+    return "".join(f"{key} = {_toml_value(value)}\n" for key, value in config.items())
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return json.dumps(value)
