@@ -292,6 +292,36 @@ def run_configuration(config: Configuration, strides: int, seeds: list[int]) -> 
     }
 
 
+def _print_text(result: dict, strides: int, seeds: list[int]) -> None:
+    """The study's result as lines of text (``--json`` prints it whole)."""
+    rows, trial_rows = result["results"], result["toe_out_trial_results"]
+    margins, ten = result["com_to_flat_sole_inner_edge_m"], [r for r in rows if r["variant"] == "10dof"]
+    width = max(len(r["name"]) for r in [*rows, *trial_rows])
+    for r in [*rows, *trial_rows]:
+        ratios = " ".join(f"{x:.3f}" for x in r["zmp_inside_ratio"])
+        print(f"{r['name']:<{width}}  falls {r['falls']}  zmp_inside {ratios}")
+    for name, margin in margins.items():
+        print(f"body {name}: the CoM lies {margin * 1000:+.1f} mm from a flat stance sole's inner edge at the "
+              "start pose (negative: outside the sole)")
+    if rows:
+        print(f"{result['ten_dof_without_falls']} of {len(ten)} 10-DOF configurations walked {strides} "
+              f"strides on seeds {seeds} without a fall; with ZMP inside >= 0.95 as well: "
+              f"{result['ten_dof_without_falls_and_zmp_inside_0_95']}")
+    for name, margin in result["double_support_com_margin_m"].items():
+        print(f"stance {name}: with both soles flat the CoM gets {margin * 1000:+.1f} mm inside the left sole")
+    for steps, travel in result["toe_out_swing_travel"].items():
+        swing_leg, stance_leg = travel["swing_leg_deg"], travel["stance_leg_deg"]
+        print(f"toe-out {steps}, lift-off to the end of the swing: swing leg hip pitch {swing_leg['hip_pitch']}, "
+              f"knee {swing_leg['knee_pitch']}, ankle {swing_leg['ankle_pitch']} deg; stance leg hip pitch "
+              f"{stance_leg['hip_pitch']}, knee {stance_leg['knee_pitch']}, ankle {stance_leg['ankle_pitch']} deg; "
+              f"swing sole {travel['swing_sole_travel_m']} m; "
+              f"CoM margin at lift-off {travel['margin_at_lift_mm']} mm")
+    if trial_rows:
+        print(f"toe-out trials ({2 * strides} straight steps, no targets): "
+              f"{result['toe_out_trials_without_falls_and_zmp_inside_0_95']} of {len(trial_rows)} without a fall "
+              "and with ZMP inside >= 0.95 on every seed")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit code (2 for usage and input errors)."""
     parser = cli.ArgumentParser(prog="python -m biplab.sim.study", description=__doc__.splitlines()[0])
@@ -337,30 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         cli.print_result(result, True)
     else:
-        width = max(len(r["name"]) for r in [*rows, *trial_rows])
-        for r in [*rows, *trial_rows]:
-            ratios = " ".join(f"{x:.3f}" for x in r["zmp_inside_ratio"])
-            print(f"{r['name']:<{width}}  falls {r['falls']}  zmp_inside {ratios}")
-        for name, margin in margins.items():
-            print(f"body {name}: the CoM lies {margin * 1000:+.1f} mm from a flat stance sole's inner edge at the "
-                  "start pose (negative: outside the sole)")
-        if rows:
-            print(f"{result['ten_dof_without_falls']} of {len(ten)} 10-DOF configurations walked {args.strides} "
-                  f"strides on seeds {args.seeds} without a fall; with ZMP inside >= 0.95 as well: "
-                  f"{result['ten_dof_without_falls_and_zmp_inside_0_95']}")
-        for name, margin in result["double_support_com_margin_m"].items():
-            print(f"stance {name}: with both soles flat the CoM gets {margin * 1000:+.1f} mm inside the left sole")
-        for steps, travel in result["toe_out_swing_travel"].items():
-            swing_leg, stance_leg = travel["swing_leg_deg"], travel["stance_leg_deg"]
-            print(f"toe-out {steps}, lift-off to the end of the swing: swing leg hip pitch {swing_leg['hip_pitch']}, "
-                  f"knee {swing_leg['knee_pitch']}, ankle {swing_leg['ankle_pitch']} deg; stance leg hip pitch "
-                  f"{stance_leg['hip_pitch']}, knee {stance_leg['knee_pitch']}, ankle {stance_leg['ankle_pitch']} deg; "
-                  f"swing sole {travel['swing_sole_travel_m']} m; "
-                  f"CoM margin at lift-off {travel['margin_at_lift_mm']} mm")
-        if trial_rows:
-            print(f"toe-out trials ({2 * args.strides} straight steps, no targets): "
-                  f"{result['toe_out_trials_without_falls_and_zmp_inside_0_95']} of {len(trial_rows)} without a fall "
-                  "and with ZMP inside >= 0.95 on every seed")
+        _print_text(result, args.strides, args.seeds)
     return 0
 
 
