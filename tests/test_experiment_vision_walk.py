@@ -23,7 +23,7 @@ class CheckedVisionGoal(VisionGoal):
 
 def test_short_vision_guided_walk_reaches_the_target_without_falling_or_touching():
     goal = CheckedVisionGoal()
-    result = walk.run(9, seed=8, goal_fn=goal)  # seed 8: the green cylinder 2.0 m away, 23 deg right
+    result = walk.run(9, seed=8, goal_fn=goal, variant="12dof")  # seed 8: the green cylinder 2.0 m away, 23 deg right
     assert result["falls"] == 0 and result["target_touches"] == 0
     assert result["targets_reached"] >= 1 and result["stop_distance_max_m"] <= 0.5
     # Rendered at 5 Hz of simulated time, not every physics step (18 steps of 0.8 s plus standing and settling).
@@ -69,6 +69,7 @@ def test_the_vision_walk_command_and_the_moved_flag():
                           "--json"], capture_output=True, text=True, check=True)
     result = json.loads(out.stdout)
     assert result["vision_frames"] > 0 and result["strides"] == 1 and "targets_reached" in result
+    assert result["variant"] == "10dof"  # the walk commands walk the paper's body by default
     moved = subprocess.run([sys.executable, "-m", "biplab.sim.walk", "--vision"], capture_output=True, text=True)
     assert moved.returncode == 2 and len(moved.stderr.strip().splitlines()) == 1
     assert "python -m biplab.experiment.vision_walk" in moved.stderr

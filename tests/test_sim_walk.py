@@ -12,8 +12,8 @@ from biplab.sim import walk, walker
 
 
 def test_short_walk_toward_the_target_does_not_fall():
-    result = walk.run(3, seed=4)
-    assert result["falls"] == 0 and result["strides"] == 3
+    result = walk.run(3, seed=4, variant="12dof")
+    assert result["variant"] == "12dof" and result["falls"] == 0 and result["strides"] == 3
     assert result["distance_walked_m"] > 0.4  # 6 steps of up to 0.15 m after a ramp
     assert result["target_touches"] == 0
     assert result["zmp_inside_ratio"] > 0.9
@@ -43,14 +43,24 @@ def test_walk_cli_json_keys_and_bad_input():
     out = subprocess.run([sys.executable, "-m", "biplab.sim.walk", "--strides", "1", "--seed", "2", "--json"],
                          capture_output=True, text=True, check=True)
     result = json.loads(out.stdout)
+    assert result["variant"] == "10dof" and result["controllers"] == []  # the paper's body, on the toe-out gait
     for key in ("strides", "falls", "targets_reached", "stop_distance_max_m", "target_touches", "distance_walked_m",
                 "zmp_inside_ratio", "mean_abs_pitch_deg", "mean_abs_roll_deg", "wall_s", "physics_steps_per_s",
                 "raw_mj_steps_per_s"):
         assert key in result
-    for args in (["--strides", "0"], ["--strides", "-3"], ["--controllers", "sideways"], ["--variant", "8dof"]):
+    for args in (["--strides", "0"], ["--strides", "-3"], ["--variant", "12dof", "--controllers", "sideways"],
+                 ["--variant", "8dof"], ["--controllers", "damping"]):  # the toe-out gait has no controllers
         bad = subprocess.run([sys.executable, "-m", "biplab.sim.walk", *args], capture_output=True, text=True)
         assert bad.returncode == 2, args
         assert len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+
+
+def test_controllers_are_chosen_for_the_12dof_walker_and_refused_for_the_10dof_one():
+    config = walk.walker_config("damping,landing_timing", "12dof")
+    assert set(config.controllers.enabled()) == {"damping", "landing_timing"}
+    assert walk.walker_config(None, "10dof") is None  # the variant's default gait
+    with pytest.raises(ValueError, match="^--controllers: the 10-DOF body's toe-out gait has no online controllers"):
+        walk.walker_config("damping", "10dof")
 
 
 def test_run_rejects_non_positive_strides():

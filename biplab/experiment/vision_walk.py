@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     ten = args.variant == "10dof"
     goal_fn = VisionGoal(rate_hz=RATE_HZ, max_roll_deg=ROLL_GATE_DEG if ten else None, edge_gate=ten)
     try:
-        result = walk.run(args.strides, args.seed, config=walk.walker_config(args.controllers),
+        result = walk.run(args.strides, args.seed, config=walk.walker_config(args.controllers, args.variant),
                           variant=args.variant, goal_fn=goal_fn, obstacles_fn=goal_fn.obstacles,
                           timestep_s=walk.timestep_s(args))
     except ValueError as exc:

@@ -1,5 +1,8 @@
 """Scripted walk (no learning) toward the target object: ``python -m biplab.sim.walk --strides N --seed S``.
 
+The paper's 10-DOF body walks the quasi-static toe-out gait by default; ``--variant 12dof`` walks the body with ankle
+rolls on the ZMP pattern generator (the one the experiment's agents drive).
+
 Each time the robot has stopped in front of the target, the task moves the target to a new random place 2-4 m away
 within +-45 deg of the robot's heading and the walk goes on (the paper's dynamic environment; the rule is
 ``walk_to_object.WalkToObject``'s). With ``--json`` the
@@ -19,6 +22,10 @@ import biplab.sim as sim
 from biplab import cli
 from biplab.sim import controllers, gait_toeout, walker as walker_mod, zmp
 from biplab.sim.steering import true_obstacles
+
+# The body the walk commands walk by default: the paper's, on the quasi-static toe-out gait (``gait_toeout``);
+# "12dof" (ankle rolls) walks the ZMP pattern generator with the online controllers (``walker``).
+DEFAULT_VARIANT = "10dof"
 
 
 class RawStepRate:
@@ -110,7 +117,7 @@ def make_walker(config, dt: float, variant: str):
 
 
 def run(strides: int, seed: int, config: walker_mod.WalkerConfig | None = None, goal_fn=None,
-        max_sim_s: float | None = None, variant: str = walker_mod.DEFAULT_VARIANT, design=None,
+        max_sim_s: float | None = None, variant: str = DEFAULT_VARIANT, design=None,
         obstacles_fn=None, timestep_s: float | None = None) -> dict:
     """Walk ``strides`` strides toward the (moving) target and return the measurements.
 
@@ -174,13 +181,13 @@ def parser(prog: str = "python -m biplab.sim.walk", description: str = __doc__.s
     p = cli.ArgumentParser(prog=prog, description=description)
     p.add_argument("--strides", type=cli.positive_int, default=20, help="strides to walk (two steps each)")
     p.add_argument("--seed", type=int, default=0, help="root seed of the arena and the target placements")
-    p.add_argument("--variant", default=walker_mod.DEFAULT_VARIANT, choices=sim.body.VARIANTS,
-                   help="body: 12dof (default; ankle rolls, the ZMP pattern generator) or 10dof (the paper's body, "
-                        "walking the slow quasi-static toe-out gait of biplab.sim.gait_toeout; see README and "
-                        "python -m biplab.sim.study)")
+    p.add_argument("--variant", default=DEFAULT_VARIANT, choices=sim.body.VARIANTS,
+                   help="body: 10dof (default; the paper's body, walking the slow quasi-static toe-out gait of "
+                        "biplab.sim.gait_toeout; see README and python -m biplab.sim.study) or 12dof (ankle rolls, "
+                        "the ZMP pattern generator with the online controllers)")
     p.add_argument("--controllers", default=None, metavar="NAMES",
-                   help="comma-separated online controllers to switch on (default: the config's defaults; 'none' "
-                        f"for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
+                   help="12dof only: comma-separated online controllers to switch on (default: the config's "
+                        f"defaults; 'none' for none); names: {', '.join(controllers.CONTROLLER_NAMES)}")
     p.add_argument("--timestep-ms", type=float, default=None, metavar="MS",
                    help="physics step in ms (default 1; python -m biplab.record's experiment runs 2)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -192,11 +199,15 @@ def timestep_s(args) -> float | None:
     return None if args.timestep_ms is None else args.timestep_ms / 1000.0
 
 
-def walker_config(controller_names: str | None) -> walker_mod.WalkerConfig | None:
+def walker_config(controller_names: str | None, variant: str) -> walker_mod.WalkerConfig | None:
     """The pattern-generator walker's config with the ``--controllers`` selection; None (no selection): the variant's
-    default gait (``default_config``). ValueError on a bad name."""
+    default gait (``default_config``). ValueError on a bad name, or on a selection for the 10-DOF body, whose
+    toe-out gait has no online controllers (Table 3's act on the pattern generator's plans)."""
     if controller_names is None:
         return None
+    if variant == "10dof":
+        raise ValueError("--controllers: the 10-DOF body's toe-out gait has no online controllers (they act on the "
+                         "pattern generator's plans); use --variant 12dof")
     config = walker_mod.WalkerConfig()
     names = [] if controller_names.strip() == "none" else [n.strip() for n in controller_names.split(",")]
     return dataclasses.replace(config, controllers=controllers.ControllerConfig.only(*names))
@@ -210,8 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.vision:  # the sim never imports vision: walking on vision is the composer's command
         p.error("--vision moved to python -m biplab.experiment.vision_walk (the same options)")
     try:
-        result = run(args.strides, args.seed, config=walker_config(args.controllers), variant=args.variant,
-                     timestep_s=timestep_s(args))
+        result = run(args.strides, args.seed, config=walker_config(args.controllers, args.variant),
+                     variant=args.variant, timestep_s=timestep_s(args))
     except ValueError as exc:
         print(f"{p.prog}: error: {exc}", file=sys.stderr)
         return cli.USAGE_ERROR
