@@ -94,6 +94,9 @@ def test_a_joint_action_table_keeps_the_2_degree_spacing_for_that_joint_alone():
         "hip": [-6, -4, -2, 2, 4, 6], "knee": [-6, -4, -2, 2, 4, 6], "ankle": [-4, -2, 2, 4]}
     assert increments(ExperimentConfig(joint_action_deg={"hip": 8}), "hip") == [-8, -6, -4, -2, 2, 4, 6, 8]
     assert ExperimentConfig.from_recorded(config.to_dict()).joint_action_deg == {"ankle": 4.0}
+    # Still hashable, its table by its items (a frozen config was a valid dict key before the table).
+    assert hash(config) == hash(ExperimentConfig(joint_action_deg={"ankle": 4})) != hash(ExperimentConfig())
+    assert {config: 1}[ExperimentConfig(joint_action_deg={"ankle": 4.0})] == 1
     assert ExperimentConfig.from_recorded({"seed": 4}).joint_action_deg == {}  # runs before the field: 6 everywhere
     # The session's agents get them.
     session = loop.Session(dataclasses.replace(config, strides=(1,), vision=False), 0, np.random.SeedSequence(0),

@@ -205,6 +205,11 @@ class ExperimentConfig:
                                  f"increments_per_side ({spacing:g} deg), got {value!r}")
         object.__setattr__(self, "joint_action_deg", {joint: float(v) for joint, v in actions.items()})
 
+    def __hash__(self) -> int:
+        # Frozen, so hashable as before joint_action_deg: its table counts by its items.
+        return hash(tuple(tuple(sorted(v.items())) if isinstance(v, Mapping) else v
+                          for v in (getattr(self, f.name) for f in dataclasses.fields(self))))
+
     def action_deg_for(self, joint: str) -> float:
         """The largest action of ``joint`` (deg): ``joint_action_deg``'s where it names the joint, else action_deg."""
         return self.joint_action_deg.get(joint, self.action_deg)
