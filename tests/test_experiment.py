@@ -37,6 +37,8 @@ TINY = dict(strides=(2,), vision=False, seed=3)
     ("joint_action_deg", {"ankle": 3.0}, "joint_action_deg.ankle must be a whole number of .* \\(2 deg\\), got 3"),
     ("joint_action_deg", {"ankle": 0.0}, "joint_action_deg.ankle must be positive, got 0"),
     ("joint_action_deg", [4.0], "joint_action_deg must be a table of joint -> degrees"),
+    ("variant", "10dof", "variant: the experiment's agents own the swing of the ZMP pattern generator's steps, which "
+                         "the 10-DOF body cannot walk"),
 ])
 def test_config_validation_names_the_field(field, value, match):
     with pytest.raises(ValueError, match=match):
@@ -219,3 +221,26 @@ def test_memory_sink_gets_the_same_rows():
     summary = loop.run(ExperimentConfig(**TINY), sink, "mem")
     assert {r["joint"] for r in summary} == {"hip", "knee", "ankle"}
     assert len(sink.frame("steps")) == sink.frame("episodes").iterations.sum()
+
+
+def test_a_stride_that_keeps_falling_stops_the_run_and_keeps_what_was_written(tmp_path, monkeypatch):
+    # The weak leg's hip and knee keep 1 % of their servo: the body collapses at once after every reset. Without the
+    # stall rule the stride would fall for ever (so did the 10-DOF body on the pattern generator: no stride in
+    # 10 minutes); with it, the 4th reset of a limit of 3 raises, naming the stride.
+    weak = dict(strides=(2,), vision=False, change="weak_servo", weak_servo_share=0.99, change_stride=1)
+    monkeypatch.setattr(loop, "MAX_RESETS_PER_STRIDE", 3)
+    session = loop.Session(ExperimentConfig(**weak), 0, np.random.SeedSequence(0), "t", MemorySink())
+    with pytest.raises(loop.StrideStalled, match="^session 2: learn stride 1 was reset 4 times"):
+        session.run_stride("learn", 1)
+    assert session.falls == 4
+    # The command: stride 1 walks, stride 2 (the change's) stalls after MAX_RESETS_PER_STRIDE = 20 resets; exit 1,
+    # one message, stride 1 kept.
+    config = tmp_path / "weak.toml"
+    config.write_text('strides = [2]\nvision = false\nchange = "weak_servo"\nweak_servo_share = 0.99\n'
+                      'change_stride = 2\n')
+    out = subprocess.run([sys.executable, "-m", "biplab.record", "--config", str(config), "--out", str(tmp_path),
+                          "--no-rerun", "--jobs", "0", "--run-id", "weak"], capture_output=True, text=True)
+    assert out.returncode == 1, out.stderr
+    assert "run weak failed (StrideStalled: session 2: learn stride 2 was reset 21 times" in out.stderr
+    con = duckdb.connect(str(tmp_path / "biplab.duckdb"), read_only=True)
+    assert con.execute("SELECT phase, stride FROM gait").fetchall() == [("learn", 1)]

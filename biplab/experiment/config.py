@@ -122,7 +122,8 @@ class ExperimentConfig:
     # the median-of-three estimate off the real one beside the robot (seed 4's execution fall at 0500041). False:
     # every target detection adds, as before.
     vision_keep_clearer: bool = True
-    variant: str = "12dof"  # the walking body (see README: the 10-DOF body cannot balance on one foot)
+    variant: str = "12dof"  # the walking body: only 12dof (README "Two bodies": the 10-DOF body walks only a gait whose
+    # swing the stance leg makes, python -m biplab.sim.walk's default)
     # The physics step (s): 2 ms, five a 10 ms control tick (biped.xml's own step, which python -m biplab.sim.walk
     # keeps, is 1 ms). Side by side on the same seed the experiment falls and holds its ZMP as at 1 ms, for 17 %
     # less CPU (README "How learning meets walking"). A run recorded before this field existed ran at 1 ms.
@@ -181,6 +182,11 @@ class ExperimentConfig:
         if self.vision_frames not in VISION_FRAMES:
             raise ValueError(f"vision_frames: unknown {self.vision_frames!r}; known: {', '.join(VISION_FRAMES)}")
         body.check_variant(self.variant)
+        if self.variant == "10dof":
+            raise ValueError("variant: the experiment's agents own the swing of the ZMP pattern generator's steps, "
+                             "which the 10-DOF body cannot walk (it walks only the toe-out gait of python -m "
+                             "biplab.sim.walk, where the swing leg's joints barely move: README \"Two bodies\"); use "
+                             "12dof")
         try:
             check_timestep(self.physics_timestep_s)
         except ValueError as exc:
@@ -198,7 +204,8 @@ class ExperimentConfig:
                              f"{', '.join(body.RL_JOINTS)}")
         spacing = self.action_deg / self.increments_per_side
         for joint, value in actions.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value > 0 and math.isfinite(value)):
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not (number and value > 0 and math.isfinite(value)):
                 raise ValueError(f"joint_action_deg.{joint} must be positive, got {value!r}")
             if abs(value / spacing - round(value / spacing)) > 1e-9:
                 raise ValueError(f"joint_action_deg.{joint} must be a whole number of action_deg / "

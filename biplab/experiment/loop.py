@@ -49,6 +49,13 @@ PHASES = ("learn", "execute")
 # Session i (0-based, in config.strides order) numbers its control ticks from i * STEP_BLOCK, so that every
 # session's steps are known without running the ones before it (sessions may run in parallel processes).
 STEP_BLOCK = 10_000_000
+# A stride reset this many times (falls and the lost rule together) without both legs swinging is stalled: the walker
+# cannot walk this body and config, and the run stops with StrideStalled rather than walking on for ever.
+MAX_RESETS_PER_STRIDE = 20
+
+
+class StrideStalled(RuntimeError):
+    """A stride that keeps falling or getting lost without both legs swinging (``MAX_RESETS_PER_STRIDE``)."""
 
 
 @dataclasses.dataclass
@@ -97,6 +104,7 @@ class _Stride:
     contact: str | None = None  # the stride's first contact other than a foot on the floor ("geom / geom")
     contact_s: float | None = None  # and its simulated time
     lost: bool = False  # the lost rule reset the walk during the stride
+    resets: int = 0  # falls and lost-rule resets during the stride
 
 
 class Session:
@@ -396,7 +404,13 @@ class Session:
         self._reset(st)
 
     def _reset(self, st: "_Stride") -> None:
-        """Back to the start pose in an arena laid anew (the environment's reset): the walk starts again."""
+        """Back to the start pose in an arena laid anew (the environment's reset): the walk starts again. A stride
+        reset more than ``MAX_RESETS_PER_STRIDE`` times raises ``StrideStalled`` (its strides before stay written)."""
+        st.resets += 1
+        if st.resets > MAX_RESETS_PER_STRIDE:
+            raise StrideStalled(f"session {self.n_strides}: {st.phase} stride {st.stride} was reset {st.resets} "
+                                f"times (falls and the lost rule) without both legs swinging; the walker cannot walk "
+                                f"this body and config (variant {self.config.variant}, change {self.config.change})")
         self.env.reset()
         self.walker.reset(self.physics)
         if self.goal_fn is not None:
