@@ -164,3 +164,6 @@ def test_the_reports_reach_sentence_uses_each_joints_own_largest_action():
     assert _joint_step([ankle4], "hip", 6.0) == 6.0
     assert _joint_step([{"action_deg": 6.0}], "ankle", 6.0) == 6.0  # a run from before the field
     assert _joint_step([ankle4, {"action_deg": 6.0, "joint_action_deg": {}}], "ankle", 6.0) is None  # they differ
+    ankle6 = {"action_deg": 6.0, "joint_action_deg": {"ankle": 6.0}}
+    assert _joint_step([ankle6, {"action_deg": 6.0, "joint_action_deg": {}}], "ankle", 6.0) == 6.0  # both 6 deg
+    assert _joint_step([{"max_step_deg": 8.0}], "hip", 8.0) == 8.0  # before action_deg: the step given

@@ -37,6 +37,7 @@ TINY = dict(strides=(2,), vision=False, seed=3)
     ("joint_action_deg", {"ankle": 3.0}, "joint_action_deg.ankle must be a whole number of .* \\(2 deg\\), got 3"),
     ("joint_action_deg", {"ankle": 0.0}, "joint_action_deg.ankle must be positive, got 0"),
     ("joint_action_deg", [4.0], "joint_action_deg must be a table of joint -> degrees"),
+    ("increments_per_side", 0, "increments_per_side must be at least 1, got 0"),  # not a ZeroDivisionError
     ("variant", "10dof", "variant: the experiment's agents own the swing of the ZMP pattern generator's steps, which "
                          "the 10-DOF body cannot walk"),
 ])
@@ -242,5 +243,6 @@ def test_a_stride_that_keeps_falling_stops_the_run_and_keeps_what_was_written(tm
                           "--no-rerun", "--jobs", "0", "--run-id", "weak"], capture_output=True, text=True)
     assert out.returncode == 1, out.stderr
     assert "run weak failed (StrideStalled: session 2: learn stride 2 was reset 21 times" in out.stderr
+    assert "a resume would walk the same stride again: change the config" in out.stderr
     con = duckdb.connect(str(tmp_path / "biplab.duckdb"), read_only=True)
     assert con.execute("SELECT phase, stride FROM gait").fetchall() == [("learn", 1)]

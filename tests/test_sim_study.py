@@ -44,5 +44,7 @@ def test_toe_out_swing_travel_moves_the_swing_sole_two_step_lengths():
     assert row["swing_sole_travel_m"] == pytest.approx(0.20, abs=0.012)
     for leg in ("swing_leg_deg", "stance_leg_deg"):
         assert set(row[leg]) == {"hip_yaw", "hip_roll", "hip_pitch", "knee_pitch", "ankle_pitch"}
-        assert all(v >= 0 for v in row[leg].values())
+    # What the README says of the gait's own step: the stance leg's hip pitch carries the swing, the swing leg's
+    # hardly moves; and it lifts off with the CoM inside the stance sole.
+    assert row["swing_leg_deg"]["hip_pitch"] < 5.0 < 15.0 < row["stance_leg_deg"]["hip_pitch"]
     assert row["margin_at_lift_mm"] > 0  # the gait's own step lifts off with the CoM inside the stance sole

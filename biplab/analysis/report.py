@@ -99,9 +99,10 @@ def _config_value(runs_config: list[dict], name: str):
 
 
 def _joint_step(runs_config: list[dict], joint: str, step):
-    """A joint's largest action (deg): its ``joint_action_deg`` where the runs name one, ``step`` where none does,
-    None where they disagree."""
-    values = {(c.get("joint_action_deg") or {}).get(joint) for c in runs_config}
+    """A joint's largest action (deg): each run's own (its ``joint_action_deg`` for the joint, else its
+    ``action_deg``) where the runs agree on it; ``step`` for runs from before ``action_deg``; None where they
+    disagree."""
+    values = {(c.get("joint_action_deg") or {}).get(joint, c.get("action_deg")) for c in runs_config}
     if len(values) != 1:
         return None
     value = values.pop()

@@ -202,7 +202,12 @@ class ExperimentConfig:
         if unknown:
             raise ValueError(f"joint_action_deg: unknown joint(s) {', '.join(unknown)}; known: "
                              f"{', '.join(body.RL_JOINTS)}")
-        spacing = self.action_deg / self.increments_per_side
+        per_side = self.increments_per_side
+        if not actions or isinstance(per_side, bool) or not isinstance(per_side, int) or per_side < 1:
+            # nothing to check, or a bad increments_per_side that the agents' own check names (agent_config)
+            object.__setattr__(self, "joint_action_deg", {joint: float(v) for joint, v in actions.items()})
+            return
+        spacing = self.action_deg / per_side
         for joint, value in actions.items():
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
             if not (number and value > 0 and math.isfinite(value)):

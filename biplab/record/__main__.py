@@ -212,8 +212,10 @@ def _run(parser, args, sink, run_id: str, config, resume, rrd) -> int:
               f"python -m biplab.record --resume {run_id} --out {out}", file=sys.stderr)
         return 130
     except (RecordError, ValueError, RuntimeError, OSError) as exc:  # a worker died, a disk filled, ...
+        then = ("; a resume would walk the same stride again: change the config" if isinstance(exc, loop.StrideStalled)
+                else f": python -m biplab.record --resume {run_id} --out {out}")
         print(f"\n{parser.prog}: run {run_id} failed ({type(exc).__name__}: {cli.first_line(exc)}); the strides "
-              f"written so far are kept: python -m biplab.record --resume {run_id} --out {out}", file=sys.stderr)
+              f"written so far are kept{then}", file=sys.stderr)
         return 1
     print(file=sys.stderr)
     print(summary_table(summary))
