@@ -1,6 +1,7 @@
 """The experiment: config validation, a tiny end-to-end run into DuckDB, its schedule and its determinism."""
 
 import dataclasses
+import json
 import subprocess
 import sys
 
@@ -100,6 +101,13 @@ def test_a_joint_action_table_keeps_the_2_degree_spacing_for_that_joint_alone():
     # Still hashable, its table by its items (a frozen config was a valid dict key before the table).
     assert hash(config) == hash(ExperimentConfig(joint_action_deg={"ankle": 4})) != hash(ExperimentConfig())
     assert {config: 1}[ExperimentConfig(joint_action_deg={"ankle": 4.0})] == 1
+    with pytest.raises(TypeError, match="the config is frozen"):
+        config.joint_action_deg["ankle"] = 3.0  # past the whole-bin check, and the hash would change
+    import copy
+    import pickle
+
+    assert pickle.loads(pickle.dumps(config)) == copy.deepcopy(config) == config  # the workers get it pickled
+    assert json.loads(json.dumps(config.to_dict()))["joint_action_deg"] == {"ankle": 4.0}
     assert ExperimentConfig.from_recorded({"seed": 4}).joint_action_deg == {}  # runs before the field: 6 everywhere
     # The session's agents get them.
     session = loop.Session(dataclasses.replace(config, strides=(1,), vision=False), 0, np.random.SeedSequence(0),

@@ -28,6 +28,19 @@ LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_v
 VISION_FRAMES = ("step", "rate")
 
 
+class FrozenTable(dict):
+    """A table field of the frozen config (``joint_action_deg``): read as a dict, refuses to be changed in place
+    (``dataclasses.replace`` makes a new config), pickles and copies as itself."""
+
+    def _refuse(self, *args, **kwargs):
+        raise TypeError("the config is frozen: make a new one with dataclasses.replace")
+
+    __setitem__ = __delitem__ = __ior__ = clear = pop = popitem = setdefault = update = _refuse
+
+    def __reduce__(self):
+        return (FrozenTable, (dict(self),))
+
+
 MAX_STRIDES = 10_000  # per session: 2 x 10,000 strides of ~300 ticks fit the session's block of 10^7 tick numbers
 
 
@@ -205,7 +218,7 @@ class ExperimentConfig:
         per_side = self.increments_per_side
         if not actions or isinstance(per_side, bool) or not isinstance(per_side, int) or per_side < 1:
             # nothing to check, or a bad increments_per_side that the agents' own check names (agent_config)
-            object.__setattr__(self, "joint_action_deg", {joint: float(v) for joint, v in actions.items()})
+            object.__setattr__(self, "joint_action_deg", FrozenTable({j: float(v) for j, v in actions.items()}))
             return
         spacing = self.action_deg / per_side
         for joint, value in actions.items():
@@ -215,7 +228,7 @@ class ExperimentConfig:
             if abs(value / spacing - round(value / spacing)) > 1e-9:
                 raise ValueError(f"joint_action_deg.{joint} must be a whole number of action_deg / "
                                  f"increments_per_side ({spacing:g} deg), got {value!r}")
-        object.__setattr__(self, "joint_action_deg", {joint: float(v) for joint, v in actions.items()})
+        object.__setattr__(self, "joint_action_deg", FrozenTable({j: float(v) for j, v in actions.items()}))
 
     def __hash__(self) -> int:
         # Frozen, so hashable as before joint_action_deg: its table counts by its items.
