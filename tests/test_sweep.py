@@ -179,6 +179,19 @@ def test_a_database_of_another_sweep_or_of_plain_runs_is_refused(tmp_path):
     with pytest.raises(merge.SweepMismatchError, match="strides"):
         merge.SweepDB(tmp_path, b.sweep_key)
     merge.SweepDB(tmp_path, a.sweep_key).close()  # the same sweep again is welcome
+    # A sweep begun before a field existed (its key lacks it) is the same sweep where the field's default is what
+    # runs before it had (joint_action_deg: {}), and another where it is not (epsilon_decay_strides: 0 then, 25 now).
+    for field, same in (("joint_action_deg", True), ("epsilon_decay_strides", False)):
+        old = tmp_path / field
+        old.mkdir()
+        older = json.loads(a.sweep_key)
+        del older[field]
+        merge.SweepDB(old, json.dumps(older, sort_keys=True)).close()
+        if same:
+            merge.SweepDB(old, a.sweep_key).close()
+        else:
+            with pytest.raises(merge.SweepMismatchError, match="epsilon_decay_strides None there, 25 here"):
+                merge.SweepDB(old, a.sweep_key)
     plain = tmp_path / "plain"
     plain.mkdir()
     with DuckDBSink(plain / "biplab.duckdb") as sink:

@@ -19,7 +19,7 @@ import duckdb
 from biplab import cli
 from biplab.record import DuckDBSink, RecordError
 from biplab.record.schema import DATA_TABLES, SCHEMA_VERSION, TABLES, sql_text
-from biplab.sweep import task as task_mod
+from biplab.sweep import plan as plan_mod, task as task_mod
 
 META_KEY = "sweep_config"
 DB_NAME = "biplab.duckdb"
@@ -56,7 +56,7 @@ class SweepDB:
     def _claim(self, sweep_key: str) -> None:
         rows = self.con.execute("SELECT value FROM meta WHERE key = ?", [META_KEY]).fetchall()
         if rows:
-            if rows[0][0] != sweep_key:
+            if not plan_mod.same_sweep(rows[0][0], sweep_key):
                 mine, theirs = json.loads(sweep_key), json.loads(rows[0][0])
                 diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
                 raise SweepMismatchError(

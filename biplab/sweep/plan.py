@@ -87,6 +87,22 @@ class Plan:
         return json.dumps(self.base, sort_keys=True)
 
 
+def same_sweep(stored_key: str, key: str) -> bool:
+    """Whether a database's ``sweep_key`` names this plan's sweep: the same, or the same once the stored base config
+    takes, for each field added since, the value runs recorded before it had (``ExperimentConfig.from_recorded``,
+    as ``--resume`` does): a field added with its old behaviour as default does not make a sweep another."""
+    if stored_key == key:
+        return True
+    stored, mine = json.loads(stored_key), json.loads(key)
+    if not set(stored) <= set(mine):
+        return False
+    try:
+        upgraded = ExperimentConfig.from_recorded(stored).to_dict()
+    except (ValueError, TypeError):
+        return False
+    return json.dumps({k: upgraded.get(k) for k in mine}, sort_keys=True) == key
+
+
 def make_plan(seeds: list[int], algorithms: list[str] | None, strides: list[int] | None, config_file: str | None,
               sets: dict, vision: bool | None = None) -> Plan:
     """Resolve and validate every run's config; ValueError names the first problem."""
