@@ -216,16 +216,13 @@ class ExperimentConfig:
             raise ValueError(f"joint_action_deg: unknown joint(s) {', '.join(unknown)}; known: "
                              f"{', '.join(body.RL_JOINTS)}")
         per_side = self.increments_per_side
-        if not actions or isinstance(per_side, bool) or not isinstance(per_side, int) or per_side < 1:
-            # nothing to check, or a bad increments_per_side that the agents' own check names (agent_config)
-            object.__setattr__(self, "joint_action_deg", FrozenTable({j: float(v) for j, v in actions.items()}))
-            return
-        spacing = self.action_deg / per_side
+        # a bad increments_per_side is left to the agents' own check, which names it (agent_config)
+        spacing = self.action_deg / per_side if isinstance(per_side, int) and per_side >= 1 else None
         for joint, value in actions.items():
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
             if not (number and value > 0 and math.isfinite(value)):
                 raise ValueError(f"joint_action_deg.{joint} must be positive, got {value!r}")
-            if abs(value / spacing - round(value / spacing)) > 1e-9:
+            if spacing is not None and abs(value / spacing - round(value / spacing)) > 1e-9:
                 raise ValueError(f"joint_action_deg.{joint} must be a whole number of action_deg / "
                                  f"increments_per_side ({spacing:g} deg), got {value!r}")
         object.__setattr__(self, "joint_action_deg", FrozenTable({j: float(v) for j, v in actions.items()}))
@@ -282,8 +279,7 @@ class ExperimentConfig:
         lo, hi = body.joint_ranges(variant=self.variant)[f"{leg}_{body.RL_DOF[joint]}"]
         span = hi - lo
         action = self.action_deg_for(joint)
-        per_side = self.increments_per_side if action == self.action_deg else \
-            round(action * self.increments_per_side / self.action_deg)
+        per_side = round(action * self.increments_per_side / self.action_deg)  # action_deg's spacing
         return AgentConfig(algorithm=self.algorithm, lo_deg=-span, hi_deg=span, bin_width_deg=self.bin_width_deg,
                            max_step_deg=action, increments_per_side=per_side,
                            epsilon=self.epsilon, epsilon_decay=self.epsilon_decay_for(n_strides),

@@ -315,6 +315,10 @@ class ToeOutGait:
     pivot_behind_m: float = 0.09  # ... this far behind their sole centres (the heels then clear each other)
     pivot_s: float = 3.0
 
+    def keys(self, seconds: float) -> int:
+        """Return how many key poses a phase of ``seconds`` takes (at least one)."""
+        return max(1, int(round(seconds / self.key_dt)))
+
     @property
     def step_period_s(self) -> float:
         """One step's duration (s)."""
@@ -425,7 +429,7 @@ class ToeOutPlanner:
         footholds they end on."""
         g, ik = self.gait, self.ik
         feet0 = feet0 or self.start_stance()
-        n = max(1, int(round(g.pivot_s / g.key_dt)))
+        n = g.keys(g.pivot_s)
         keys = []
         ik.set(q)
         h0 = float(ik.d.xpos[ik.torso, 2])
@@ -459,7 +463,7 @@ class ToeOutPlanner:
         """
         g = self.gait
         stance = "left" if swing == "right" else "right"
-        n = lambda seconds: max(1, int(round(seconds / g.key_dt)))
+        n = g.keys
         keys, com_lift, height = self._shift(q, feet, stance, swing, n(g.shift_s))
         q = keys[-1][0]
         last = keys[-1][1][stance]
@@ -564,7 +568,7 @@ class ToeOutPlanner:
         g = self.gait
         for name, seconds in (("shift", g.shift_s), ("unload", g.unload_s), ("lift", g.lift_s), ("swing", g.swing_s),
                               ("land", g.land_s)):
-            key -= max(1, int(round(seconds / g.key_dt)))
+            key -= g.keys(seconds)
             if key < 0:
                 return name
         return "land"
@@ -913,7 +917,7 @@ class ToeOutWalker:
             bearing = wrap(self.clear_direction(mid, math.atan2(delta[1], delta[0]), distance) - self._heading)
             remaining = distance - cfg.stop_distance_m
         if (self.goal is None and not searching) or remaining <= 0.03:
-            n = max(1, int(round(cfg.stand_s / planner.gait.key_dt)))
+            n = planner.gait.keys(cfg.stand_s)
             self._length = 0.0
             self._start([(self._q.copy(), self._share)] * n, last, standing=True)
             return

@@ -218,7 +218,7 @@ def toe_out_swing_travel(step_lengths: tuple = SWING_TRAVEL_STEPS_M, steps: int 
         gait_config = gait_toeout.ToeOutGait(step_m=step_m)
         planner = gait_toeout.ToeOutPlanner(model, gait_config)
         names = [model.joint(j).name for j in planner.ik.hinges]
-        keys_in = lambda seconds: max(1, int(round(seconds / gait_config.key_dt)))
+        keys_in = gait_config.keys
         lift = keys_in(gait_config.shift_s) + keys_in(gait_config.unload_s) + keys_in(gait_config.lift_s) - 1
         swing_end = lift + keys_in(gait_config.swing_s)
         feet = planner.stance(0.0)
