@@ -13,6 +13,7 @@ from biplab.experiment import loop
 from biplab.experiment.config import ExperimentConfig
 from biplab.record import DuckDBSink, MemorySink
 from biplab.rl.core import increments_of
+from biplab.sim import body
 
 TINY = dict(strides=(2,), vision=False, seed=3)
 
@@ -31,6 +32,7 @@ TINY = dict(strides=(2,), vision=False, seed=3)
     ("physics_timestep_s", 0.005, "physics_timestep_s: .*half the soles' contact time constant"),
     ("physics_timestep_s", 0.0, "physics_timestep_s"),
     ("stop_from_feet", 1, "stop_from_feet must be true or false, got 1"),
+    ("step_from_setpoint", "yes", "step_from_setpoint must be true or false, got 'yes'"),
     ("epsilon_decay_strides", -1, "epsilon_decay_strides must be a non-negative integer"),
     ("epsilon_decay_strides", 2.5, "epsilon_decay_strides must be a non-negative integer"),
     ("epsilon_decay_strides", True, "epsilon_decay_strides must be a non-negative integer"),
@@ -125,6 +127,7 @@ def test_a_recorded_config_from_before_the_backed_up_lookup_and_steering_resumes
     assert (old.vision_relabel, now.vision_relabel) == (False, True)
     assert (old.vision_keep_clearer, now.vision_keep_clearer) == (False, True)
     assert (old.stop_from_feet, now.stop_from_feet) == (False, True)
+    assert (old.step_from_setpoint, now.step_from_setpoint) == (False, True)
     assert loop.walker_config(0.45, 0.3).stop_from_feet is False
     assert loop.walker_config(0.45, 0.3, True).stop_from_feet is True
     assert loop.walker_config(0.45, 0.0).goal_clearance_m is None
@@ -254,3 +257,44 @@ def test_a_stride_that_keeps_falling_stops_the_run_and_keeps_what_was_written(tm
     assert "a resume would walk the same stride again: change the config" in out.stderr
     con = duckdb.connect(str(tmp_path / "biplab.duckdb"), read_only=True)
     assert con.execute("SELECT phase, stride FROM gait").fetchall() == [("learn", 1)]
+
+
+def _setpoint_misses(steps, episodes, config):
+    """Per iteration of every agent episode, where the joint landed against the setpoint chain (the start, then
+    each action's increment added: what ``step_from_setpoint`` commands): the share within settle_deg, over the
+    iterations whose setpoint the episode's envelope (start and goal with their margins) did not clip."""
+    increments = increments_of(config.agent_config("left", "hip", 0.01))
+    eps = episodes.set_index(["phase", "stride", "leg", "joint"])
+    ranges = body.joint_ranges(variant=config.variant)
+    within, counted = 0, 0
+    for key, d in steps.sort_values("step").groupby(["phase", "stride", "leg", "joint"]):
+        start, goal = eps.loc[key, "start_deg"], eps.loc[key, "goal_deg"]
+        back, past = config.explore_margin_deg, config.overshoot_margin_deg
+        low, high = (start - back, goal + past) if start <= goal else (goal - past, start + back)
+        lo, hi = ranges[f"{key[2]}_{key[3]}_pitch"]
+        low, high = max(low, lo), min(high, hi)
+        setpoint = start
+        for action, angle in zip(d.action, d.angle_deg):
+            setpoint += increments[action]
+            if not low <= setpoint <= high:
+                break  # clipped (by the envelope or the joint's range): the chain is not this episode's any more
+            counted += 1
+            within += abs(angle - setpoint) <= config.settle_deg + 1e-6
+    return within, counted
+
+
+def test_an_action_steps_the_setpoint_so_a_joint_lands_where_its_actions_add_up_to(tiny_db):
+    # Each iteration ends with the joint within settle_deg (0.5) of its target. Stepped from that target, k actions
+    # land the joint within 0.5 deg of start + their increments' sum; stepped from the measured angle (the rule
+    # before step_from_setpoint), each iteration's shortfall adds up: 28.9 -> 23.3, 17.6, 12.0 for three -6s.
+    t = _tables(tiny_db, "run-a")
+    within, counted = _setpoint_misses(t["steps"], t["episodes"], ExperimentConfig(**TINY))
+    assert counted >= 100 and within >= 0.95 * counted, (within, counted)
+
+
+def test_stepped_from_the_measured_angle_the_shortfalls_add_up():
+    sink = MemorySink()
+    config = ExperimentConfig(**TINY, step_from_setpoint=False)
+    loop.run(config, sink, "angle")
+    within, counted = _setpoint_misses(sink.frame("steps"), sink.frame("episodes"), config)
+    assert counted >= 100 and within <= 0.6 * counted, (within, counted)

@@ -24,7 +24,7 @@ LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_
 LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_value": "absorbing",
           "obstacle_clearance_m": 0.0, "target_clearance_m": 0.0,
           "vision_relabel": False, "vision_keep_clearer": False, "stop_from_feet": False,
-          "epsilon_decay_strides": 0}
+          "epsilon_decay_strides": 0, "step_from_setpoint": False}
 VISION_FRAMES = ("step", "rate")
 
 
@@ -92,6 +92,11 @@ class ExperimentConfig:
     joint_action_deg: Mapping[str, float] = dataclasses.field(default_factory=dict)
     settle_deg: float = 0.5
     iteration_max_s: float = 0.5
+    # Where an action steps from: true, the target the last iteration settled at (a servo's setpoint, stepped as
+    # a position-controlled servo's is); false, the measured angle, which lies up to settle_deg short of it, so
+    # that three 6-degree actions moved the joint about 16.7 degrees, not 18, and an 18-degree move took a fourth
+    # (runs recorded before this field). An iteration that ended unsettled (iteration_max_s) steps from the angle.
+    step_from_setpoint: bool = True
     # No action sets a target further than this outside the span from the episode's start to its goal (the joint's
     # range bounds it too): exploration stays within the swing, where the stance foot can hold the body.
     explore_margin_deg: float = 10.0
@@ -237,7 +242,7 @@ class ExperimentConfig:
         return self.joint_action_deg.get(joint, self.action_deg)
 
     def _check_change(self) -> None:
-        for name in ("execute", "vision_relabel", "vision_keep_clearer", "stop_from_feet"):
+        for name in ("execute", "vision_relabel", "vision_keep_clearer", "stop_from_feet", "step_from_setpoint"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         self.world_change()  # its own checks (a known change, its share, leg and scale)
