@@ -33,6 +33,7 @@ TINY = dict(strides=(2,), vision=False, seed=3)
     ("physics_timestep_s", 0.0, "physics_timestep_s"),
     ("stop_from_feet", 1, "stop_from_feet must be true or false, got 1"),
     ("step_from_setpoint", "yes", "step_from_setpoint must be true or false, got 'yes'"),
+    ("q_init", "high", "unknown q_init 'high'; known: zero, optimistic"),
     ("epsilon_decay_strides", -1, "epsilon_decay_strides must be a non-negative integer"),
     ("epsilon_decay_strides", 2.5, "epsilon_decay_strides must be a non-negative integer"),
     ("epsilon_decay_strides", True, "epsilon_decay_strides must be a non-negative integer"),
@@ -128,6 +129,7 @@ def test_a_recorded_config_from_before_the_backed_up_lookup_and_steering_resumes
     assert (old.vision_keep_clearer, now.vision_keep_clearer) == (False, True)
     assert (old.stop_from_feet, now.stop_from_feet) == (False, True)
     assert (old.step_from_setpoint, now.step_from_setpoint) == (False, True)
+    assert (old.q_init, now.q_init) == ("zero", "optimistic")
     assert loop.walker_config(0.45, 0.3).stop_from_feet is False
     assert loop.walker_config(0.45, 0.3, True).stop_from_feet is True
     assert loop.walker_config(0.45, 0.0).goal_clearance_m is None

@@ -16,10 +16,10 @@ R20 = math.exp(-2.0)
 def small(**overrides) -> AgentConfig:
     """A [0, 30] deg joint, 1-deg bins (30 states), increments [-5, -2.5, 2.5, 5], lr 0.1, gamma 0.9, tolerance
     half a bin, a 0.02 s tick, the lookup table keeping the Q table's greedy action (the "backup" rule has its own
-    tests below)."""
+    tests below), Q starting at zero (the optimistic start has its own test)."""
     base = dict(lo_deg=0.0, hi_deg=30.0, learning_rate=0.1, gamma=0.9, reward_alpha=0.1, tie_break="lowest",
                 bin_width_deg=1.0, max_step_deg=5.0, increments_per_side=2, goal_tolerance_deg=None, dt_s=0.02,
-                lookup_values="q")
+                lookup_values="q", q_init="zero")
     # paper rule with epsilon = decay = 1: threshold 1, every u < 1 exploits
     base.update(algorithm="paper_threshold", epsilon=1.0, epsilon_decay=1.0)
     base.update(overrides)
@@ -46,6 +46,24 @@ def test_two_greedy_updates_by_hand():
     s = agent.end_episode()
     assert (s.phase, s.iterations, s.reached_goal, s.explorations, s.threshold) == ("learn", 2, False, 0, 1.0)
     assert s.total_reward == pytest.approx(2 * R20, abs=1e-15)
+
+
+def test_an_optimistic_start_tries_a_states_actions_in_turn():
+    # Q starts at 1 / (1 - 0.9) = 10 everywhere. From 10 deg (state 10), goal 20: the tie goes to action 0 (-5 deg),
+    # landing at 5: r = exp(-1.5) = 0.22313, target r + 0.9 * 10 = 9.22313, Q = 10 + 0.1 * (9.22313 - 10) =
+    # 9.922313, below the untried actions' 10, so the next decision in state 10 tries action 1 (-2.5 deg). With Q
+    # starting at zero the first action's 0.1 r = 0.022313 is above the untried 0 and is chosen again.
+    r = math.exp(-1.5)
+    for q_init, second in (("optimistic", 1), ("zero", 0)):
+        agent = JointAgent(small(q_init=q_init), np.random.default_rng(0))
+        agent.begin_episode(10.0, 20.0, "learn")
+        assert agent.act(10.0).action == 0
+        t = agent.observe(5.0)
+        expected = 10.0 + 0.1 * (r + 0.9 * 10.0 - 10.0) if q_init == "optimistic" else 0.1 * r
+        assert t.q_value == pytest.approx(expected, abs=1e-12)
+        d = agent.act(10.0)
+        assert d.action == second and d.q_values[0] == pytest.approx(expected, abs=1e-12)
+        agent.observe(10.0)
 
 
 @pytest.mark.parametrize(("goal_value", "expected"), [("absorbing", 10.0), ("table", 1.0), ("held", 10.0)])

@@ -22,7 +22,7 @@ R2 = math.exp(-0.2)  # 2 deg short
 def tiny(algorithm: str, **overrides) -> AgentConfig:
     base = dict(algorithm=algorithm, lo_deg=0.0, hi_deg=3.0, bin_width_deg=1.0, max_step_deg=1.0,
                 increments_per_side=1, goal_tolerance_deg=None, learning_rate=0.5, gamma=0.9, reward_alpha=0.1,
-                tie_break="lowest", epsilon=0.0, epsilon_decay=1.0, dt_s=0.01)
+                tie_break="lowest", epsilon=0.0, epsilon_decay=1.0, dt_s=0.01, q_init="zero")
     base.update(overrides)
     return AgentConfig(**base)
 
@@ -201,10 +201,11 @@ def _learnt(algorithm: str, seed: int = 4, episodes: int = 6, **overrides) -> Jo
 
 def test_restart_oracle_resets_tables_and_schedule():
     agent = _learnt("restart_oracle", epsilon_decay=0.5)
-    assert agent.learning_episodes == 6 and agent.q_table.any() and agent.lookup_table()
+    learnt = agent.q_table != agent.config.initial_q
+    assert agent.learning_episodes == 6 and learnt.any() and agent.lookup_table()
     agent.world_changed()
     assert agent.learning_episodes == 0 and agent.lookup_table() == {}
-    np.testing.assert_array_equal(agent.q_table, np.zeros_like(agent.q_table))
+    np.testing.assert_array_equal(agent.q_table, np.full_like(agent.q_table, 1 / (1 - 0.9)))  # the initial table
     agent.begin_episode(-15.0, 15.0)
     summary = agent.end_episode()
     assert summary.threshold == 0.9  # epsilon * 0.5 ** 0: the first episode's again (it was 0.9 * 0.5 ** 6)

@@ -1,7 +1,7 @@
 """The experiment's configuration: one frozen, validated dataclass, loadable from TOML.
 
-Defaults reproduce the paper's protocol: sessions of 25, 50, 75 and 100 strides, each learning from a zero Q
-table and then executing as many strides with the learnt lookup table, hip before knee before ankle.
+Defaults reproduce the paper's protocol: sessions of 25, 50, 75 and 100 strides, each learning from a fresh
+(optimistic) Q table and then executing as many strides with the learnt lookup table, hip before knee before ankle.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_
 LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_value": "absorbing",
           "obstacle_clearance_m": 0.0, "target_clearance_m": 0.0,
           "vision_relabel": False, "vision_keep_clearer": False, "stop_from_feet": False,
-          "epsilon_decay_strides": 0, "step_from_setpoint": False}
+          "epsilon_decay_strides": 0, "step_from_setpoint": False,
+          "q_init": "zero"}
 VISION_FRAMES = ("step", "rate")
 
 
@@ -52,7 +53,7 @@ class ExperimentConfig:
     seed: int = 0  # root seed: every random stream is spawned from it
     # biplab.rl algorithm name. paper_decay is the paper's forgetting mechanism read literally (Q <- epsilon * Q
     # between episodes, epsilon-greedy within); paper_threshold (exploit when u < epsilon * decay) commits to its
-    # first tried actions from zero Q tables and rarely reaches the hip's goal (see README).
+    # first tried actions from zero Q tables (q_init "zero") and rarely reaches the hip's goal (see README).
     algorithm: str = "paper_decay"
     joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
     epsilon: float = 0.9
@@ -75,6 +76,10 @@ class ExperimentConfig:
     # The target of an update that reaches the goal (biplab.rl.config.GOAL_VALUES): "held", the goal's reward from
     # then on (the loop holds a joint that has reached its goal at the goal), or "absorbing", the landing's.
     goal_value: str = "held"
+    # The agents' Q entries before any update (biplab.rl.config.Q_INITS): "optimistic", 1 / (1 - gamma) = 10, the
+    # most a pair can be worth, so that the first episodes try each state's actions in turn; "zero", the runs
+    # recorded before this field.
+    q_init: str = "optimistic"
     # An agent's iteration (the paper's: an action, then the joint moves to its next stable state): the action
     # steps the joint's target by up to action_deg (increments_per_side evenly spaced magnitudes a side); each 10 ms
     # tick the servo command leads the measured angle toward it by at most max_step_deg (200 deg/s); the iteration
@@ -290,7 +295,7 @@ class ExperimentConfig:
                            epsilon=self.epsilon, epsilon_decay=self.epsilon_decay_for(n_strides),
                            learning_rate=self.learning_rate, gamma=self.gamma, reward_alpha=self.reward_alpha,
                            reward_form=self.reward_form, goal_tolerance_deg=self.goal_tolerance_deg,
-                           lookup_values=self.lookup_values, goal_value=self.goal_value,
+                           lookup_values=self.lookup_values, goal_value=self.goal_value, q_init=self.q_init,
                            q_decay_rate=self.q_decay_rate, planning_steps=self.planning_steps, kappa=self.kappa,
                            stuck_seconds=self.stuck_seconds, dt_s=control_dt)
 

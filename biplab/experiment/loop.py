@@ -1,6 +1,6 @@
 """The experiment loop: the one place where the simulator, vision and the joint agents meet.
 
-For each stride count (25, 50, 75, 100 by default) a session starts from zero Q tables, *learns* for that many
+For each stride count (25, 50, 75, 100 by default) a session starts from fresh Q tables, *learns* for that many
 strides and then *executes* as many with the learnt lookup tables, while the biped walks toward the object that
 vision locates; when it has stopped in front of it, the object moves and the walk goes on. Everything the loop
 produces goes through a ``biplab.record.Sink``.

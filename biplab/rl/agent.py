@@ -166,7 +166,7 @@ class JointAgent:
         self._rng = rng
         shape = (config.n_states, len(self.increments))
         # The initial table (q_decay decays toward it, restart_oracle restarts from it).
-        self._q0 = np.zeros(shape)
+        self._q0 = np.full(shape, config.initial_q)
         self._q = self._q0.copy()
         # Next state last observed after (s, a); -1 = never taken (Dyna-Q+'s model of s').
         self._next_seen = np.full(shape, -1, dtype=np.int64)

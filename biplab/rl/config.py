@@ -36,6 +36,11 @@ GOAL_VALUES = ("absorbing", "table", "held")
 #   rate 1, L(s, a) = r + gamma * max over tried a' of L(s', a') (the absorbing target at the goal), so each tried
 #   pair holds the discounted return of its latest transition and the row keeps the best tried action.
 LOOKUP_VALUES = ("q", "backup")
+# The Q table's entries before any update: "zero", or "optimistic", 1 / (1 - gamma), the most any pair can be worth
+# when no reward exceeds 1 (so eq. 5's "abs" form and the "held" or "absorbing" goal values); every untried action
+# then looks better than a tried one, so that the first episodes try each state's actions in turn (Sutton and
+# Barto, section 2.6), and what the agent has learnt shows as the iterations falling over the first strides.
+Q_INITS = ("zero", "optimistic")
 
 
 def _in_unit_interval(name: str, value: float) -> None:
@@ -89,6 +94,7 @@ class AgentConfig:
     tie_break: str = "random"
     # What execution's lookup table keeps (LOOKUP_VALUES).
     lookup_values: str = "backup"
+    q_init: str = "optimistic"  # Q_INITS
     # Control tick (s) of the loop driving the agent, and the longest time (s) the joint may dwell in one state.
     dt_s: float = 0.01
     stuck_seconds: float = 10.0
@@ -114,6 +120,7 @@ class AgentConfig:
         _one_of("tie_break", self.tie_break, TIE_BREAKS)
         _one_of("goal_value", self.goal_value, GOAL_VALUES)
         _one_of("lookup_values", self.lookup_values, LOOKUP_VALUES)
+        _one_of("q_init", self.q_init, Q_INITS)
         for name in ("epsilon", "epsilon_decay", "gamma", "q_decay_rate"):
             _in_unit_interval(name, getattr(self, name))
         if not (0.0 <= self.kappa < math.inf):
@@ -136,11 +143,19 @@ class AgentConfig:
         if self.goal_value != "table" and self.gamma >= 1.0:
             raise ValueError(f"gamma must be below 1 when goal_value is {self.goal_value!r} (the goal's value "
                              f"1 / (1 - gamma) is infinite)")
+        if self.q_init == "optimistic" and self.gamma >= 1.0:
+            raise ValueError("gamma must be below 1 when q_init is 'optimistic' (its value 1 / (1 - gamma) is "
+                             "infinite)")
 
     @property
     def n_states(self) -> int:
         """Number of angle bins covering [lo_deg, hi_deg] (the last one may be narrower)."""
         return max(1, math.ceil((self.hi_deg - self.lo_deg) / self.bin_width_deg - 1e-9))
+
+    @property
+    def initial_q(self) -> float:
+        """Every Q entry before any update (q_init): 0, or 1 / (1 - gamma)."""
+        return 1.0 / (1.0 - self.gamma) if self.q_init == "optimistic" else 0.0
 
     @property
     def tolerance_deg(self) -> float:

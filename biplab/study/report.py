@@ -158,7 +158,7 @@ def study_markdown(cells: list[dict], figures: list[pathlib.Path], run: dict) ->
     lines = ["# Does forgetting help when the world changes?", "",
              f"`{run['command']}`: {run['runs']} runs into `{run['db']}` in {run['wall_s']:.0f} s "
              f"(load average {run['load']}).", "",
-             f"Each run is one session of {n} learning strides from zero Q tables, no execution phase; the change "
+             f"Each run is one session of {n} learning strides from fresh Q tables, no execution phase; the change "
              f"of the world is made at the start of stride {at} (`weak_servo`: one leg's hip and knee pitch servos "
              "lose a share of their gain and torque; `new_goals`: the pattern generator's steps are scaled, so "
              "every joint's goals move; `none`: nothing changes, the same stride is marked). The biped walks to the "
