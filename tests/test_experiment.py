@@ -128,8 +128,8 @@ def test_a_recorded_config_from_before_the_backed_up_lookup_and_steering_resumes
     assert (old.vision_relabel, now.vision_relabel) == (False, True)
     assert (old.vision_keep_clearer, now.vision_keep_clearer) == (False, True)
     assert (old.stop_from_feet, now.stop_from_feet) == (False, True)
-    assert (old.step_from_setpoint, now.step_from_setpoint) == (False, True)
-    assert (old.q_init, now.q_init) == ("zero", "optimistic")
+    assert not old.step_from_setpoint and not now.step_from_setpoint and old.q_init == now.q_init == "zero"
+    assert ExperimentConfig(q_init="optimistic").agent_config("left", "hip", 0.01).q_init == "optimistic"
     assert loop.walker_config(0.45, 0.3).stop_from_feet is False
     assert loop.walker_config(0.45, 0.3, True).stop_from_feet is True
     assert loop.walker_config(0.45, 0.0).goal_clearance_m is None
@@ -285,18 +285,19 @@ def _setpoint_misses(steps, episodes, config):
     return within, counted
 
 
-def test_an_action_steps_the_setpoint_so_a_joint_lands_where_its_actions_add_up_to(tiny_db):
-    # Each iteration ends with the joint within settle_deg (0.5) of its target. Stepped from that target, k actions
-    # land the joint within 0.5 deg of start + their increments' sum; stepped from the measured angle (the rule
-    # before step_from_setpoint), each iteration's shortfall adds up: 28.9 -> 23.3, 17.6, 12.0 for three -6s.
-    t = _tables(tiny_db, "run-a")
-    within, counted = _setpoint_misses(t["steps"], t["episodes"], ExperimentConfig(**TINY))
+def test_an_action_stepping_the_setpoint_lands_the_joint_where_its_actions_add_up_to():
+    # Each iteration ends with the joint within settle_deg (0.5) of its target. Stepped from that target
+    # (step_from_setpoint), k actions land the joint within 0.5 deg of start + their increments' sum.
+    sink = MemorySink()
+    config = ExperimentConfig(**TINY, step_from_setpoint=True)
+    loop.run(config, sink, "setpoint")
+    within, counted = _setpoint_misses(sink.frame("steps"), sink.frame("episodes"), config)
     assert counted >= 100 and within >= 0.95 * counted, (within, counted)
 
 
-def test_stepped_from_the_measured_angle_the_shortfalls_add_up():
-    sink = MemorySink()
-    config = ExperimentConfig(**TINY, step_from_setpoint=False)
-    loop.run(config, sink, "angle")
-    within, counted = _setpoint_misses(sink.frame("steps"), sink.frame("episodes"), config)
+def test_stepped_from_the_measured_angle_the_shortfalls_add_up(tiny_db):
+    # The default: stepped from the measured angle, each iteration's shortfall adds up: 28.9 -> 23.3, 17.6, 12.0
+    # for three -6s, where the setpoint would be 10.9 after them.
+    t = _tables(tiny_db, "run-a")
+    within, counted = _setpoint_misses(t["steps"], t["episodes"], ExperimentConfig(**TINY))
     assert counted >= 100 and within <= 0.6 * counted, (within, counted)

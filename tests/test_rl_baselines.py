@@ -205,7 +205,7 @@ def test_restart_oracle_resets_tables_and_schedule():
     assert agent.learning_episodes == 6 and learnt.any() and agent.lookup_table()
     agent.world_changed()
     assert agent.learning_episodes == 0 and agent.lookup_table() == {}
-    np.testing.assert_array_equal(agent.q_table, np.full_like(agent.q_table, 1 / (1 - 0.9)))  # the initial table
+    np.testing.assert_array_equal(agent.q_table, np.full_like(agent.q_table, agent.config.initial_q))  # Q0 again
     agent.begin_episode(-15.0, 15.0)
     summary = agent.end_episode()
     assert summary.threshold == 0.9  # epsilon * 0.5 ** 0: the first episode's again (it was 0.9 * 0.5 ** 6)

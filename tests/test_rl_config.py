@@ -24,16 +24,16 @@ def test_positive_fields(field, value):
 def test_bounds_of_unit_interval_are_allowed():
     cfg = AgentConfig(epsilon=0.0, epsilon_decay=1.0, gamma=0.0)
     assert (cfg.epsilon, cfg.epsilon_decay, cfg.gamma) == (0.0, 1.0, 0.0)
-    assert AgentConfig(gamma=1.0, goal_value="table", q_init="zero").gamma == 1.0
+    assert AgentConfig(gamma=1.0, goal_value="table").gamma == 1.0
     with pytest.raises(ValueError, match="gamma must be below 1 when q_init is 'optimistic'"):
-        AgentConfig(gamma=1.0, goal_value="table")
+        AgentConfig(gamma=1.0, goal_value="table", q_init="optimistic")
 
 
 def test_the_optimistic_initial_q_is_the_most_a_pair_can_be_worth():
     # No reward exceeds 1, so no return exceeds 1 + gamma + gamma^2 + ... = 1 / (1 - gamma).
-    assert AgentConfig().initial_q == pytest.approx(10.0)  # gamma 0.9
-    assert AgentConfig(gamma=0.5).initial_q == pytest.approx(2.0)
-    assert AgentConfig(q_init="zero").initial_q == 0.0
+    assert AgentConfig(q_init="optimistic").initial_q == pytest.approx(10.0)  # gamma 0.9
+    assert AgentConfig(gamma=0.5, q_init="optimistic").initial_q == pytest.approx(2.0)
+    assert AgentConfig().initial_q == 0.0  # the default
     with pytest.raises(ValueError, match="unknown q_init 'high'; known: zero, optimistic"):
         AgentConfig(q_init="high")
 

@@ -1,7 +1,7 @@
 """The experiment's configuration: one frozen, validated dataclass, loadable from TOML.
 
 Defaults reproduce the paper's protocol: sessions of 25, 50, 75 and 100 strides, each learning from a fresh
-(optimistic) Q table and then executing as many strides with the learnt lookup table, hip before knee before ankle.
+(zero) Q table and then executing as many strides with the learnt lookup table, hip before knee before ankle.
 """
 
 from __future__ import annotations
@@ -24,8 +24,7 @@ LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_
 LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_value": "absorbing",
           "obstacle_clearance_m": 0.0, "target_clearance_m": 0.0,
           "vision_relabel": False, "vision_keep_clearer": False, "stop_from_feet": False,
-          "epsilon_decay_strides": 0, "step_from_setpoint": False,
-          "q_init": "zero"}
+          "epsilon_decay_strides": 0}
 VISION_FRAMES = ("step", "rate")
 
 
@@ -53,7 +52,7 @@ class ExperimentConfig:
     seed: int = 0  # root seed: every random stream is spawned from it
     # biplab.rl algorithm name. paper_decay is the paper's forgetting mechanism read literally (Q <- epsilon * Q
     # between episodes, epsilon-greedy within); paper_threshold (exploit when u < epsilon * decay) commits to its
-    # first tried actions from zero Q tables (q_init "zero") and rarely reaches the hip's goal (see README).
+    # first tried actions from zero Q tables and rarely reaches the hip's goal (see README).
     algorithm: str = "paper_decay"
     joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
     epsilon: float = 0.9
@@ -76,10 +75,10 @@ class ExperimentConfig:
     # The target of an update that reaches the goal (biplab.rl.config.GOAL_VALUES): "held", the goal's reward from
     # then on (the loop holds a joint that has reached its goal at the goal), or "absorbing", the landing's.
     goal_value: str = "held"
-    # The agents' Q entries before any update (biplab.rl.config.Q_INITS): "optimistic", 1 / (1 - gamma) = 10, the
-    # most a pair can be worth, so that the first episodes try each state's actions in turn; "zero", the runs
-    # recorded before this field.
-    q_init: str = "optimistic"
+    # The agents' Q entries before any update (biplab.rl.config.Q_INITS): "zero", or "optimistic", 1 / (1 - gamma)
+    # = 10, the most a pair can be worth, so that the first episodes try each state's actions in turn (tried: README
+    # "Where the Q tables start").
+    q_init: str = "zero"
     # An agent's iteration (the paper's: an action, then the joint moves to its next stable state): the action
     # steps the joint's target by up to action_deg (increments_per_side evenly spaced magnitudes a side); each 10 ms
     # tick the servo command leads the measured angle toward it by at most max_step_deg (200 deg/s); the iteration
@@ -97,11 +96,12 @@ class ExperimentConfig:
     joint_action_deg: Mapping[str, float] = dataclasses.field(default_factory=dict)
     settle_deg: float = 0.5
     iteration_max_s: float = 0.5
-    # Where an action steps from: true, the target the last iteration settled at (a servo's setpoint, stepped as
-    # a position-controlled servo's is); false, the measured angle, which lies up to settle_deg short of it, so
-    # that three 6-degree actions moved the joint about 16.7 degrees, not 18, and an 18-degree move took a fourth
-    # (runs recorded before this field). An iteration that ended unsettled (iteration_max_s) steps from the angle.
-    step_from_setpoint: bool = True
+    # Where an action steps from: false, the measured angle, which lies up to settle_deg short of the target the
+    # last iteration settled at, so that three 6-degree actions move the joint about 16.7 degrees, not 18; true,
+    # that target (a servo's setpoint, stepped as a position-controlled servo's is; an iteration that ended
+    # unsettled steps from the angle). False by default: stepping the setpoint made the oracle's ankle reach in 3
+    # where the learnt policy, which sees 2-degree bins, took 4 (README "How learning meets walking").
+    step_from_setpoint: bool = False
     # No action sets a target further than this outside the span from the episode's start to its goal (the joint's
     # range bounds it too): exploration stays within the swing, where the stance foot can hold the body.
     explore_margin_deg: float = 10.0

@@ -39,7 +39,8 @@ LOOKUP_VALUES = ("q", "backup")
 # The Q table's entries before any update: "zero", or "optimistic", 1 / (1 - gamma), the most any pair can be worth
 # when no reward exceeds 1 (so eq. 5's "abs" form and the "held" or "absorbing" goal values); every untried action
 # then looks better than a tried one, so that the first episodes try each state's actions in turn (Sutton and
-# Barto, section 2.6), and what the agent has learnt shows as the iterations falling over the first strides.
+# Barto, section 2.6). Zero by default: the optimistic start, tried on the experiment, did not make its learning
+# curve fall more reliably and made the learnt execution slower than the oracle's (README "Where the Q tables start").
 Q_INITS = ("zero", "optimistic")
 
 
@@ -94,7 +95,7 @@ class AgentConfig:
     tie_break: str = "random"
     # What execution's lookup table keeps (LOOKUP_VALUES).
     lookup_values: str = "backup"
-    q_init: str = "optimistic"  # Q_INITS
+    q_init: str = "zero"  # Q_INITS
     # Control tick (s) of the loop driving the agent, and the longest time (s) the joint may dwell in one state.
     dt_s: float = 0.01
     stuck_seconds: float = 10.0
