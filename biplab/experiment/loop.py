@@ -72,7 +72,7 @@ class _Episode:
     q_rows: list = dataclasses.field(default_factory=list)  # Q(state, .) before each step's update (when traced)
     held: float | None = None  # the goal, held once reached
     command: float | None = None  # the joint's servo command (deg): the measured angle plus its lead and sag
-    target: float | None = None  # where the iteration under way moves the joint (deg): the setpoint plus the action
+    target: float | None = None  # where the iteration under way moves the joint (deg): its base plus the action
     decision: object = None  # the agent's decision of the iteration under way (None: between iterations)
     iteration_ticks: int = 0  # ticks into the iteration under way
     ticks: int = 0  # ticks since the episode opened (the stuck rule's clock)
@@ -302,8 +302,9 @@ class Session:
     def _action_base(self, ep: _Episode, angle: float) -> float:
         """Where the next action steps from: the target the last iteration settled at (``step_from_setpoint``),
         else the measured angle (the episode's first iteration, or one that ended unsettled)."""
-        settled = ep.target is not None and abs(ep.target - angle) <= self.config.settle_deg
-        return ep.target if self.config.step_from_setpoint and settled else angle
+        if not self.config.step_from_setpoint or ep.target is None:
+            return angle
+        return ep.target if abs(ep.target - angle) <= self.config.settle_deg else angle
 
     def _step(self, st: "_Stride", ref: np.ndarray, goals, decisions: dict):
         """Step the physics with ``ref``; an iteration whose joint has settled at its target (or run out of time,

@@ -40,7 +40,7 @@ LOOKUP_VALUES = ("q", "backup")
 # when no reward exceeds 1 (so eq. 5's "abs" form and the "held" or "absorbing" goal values); every untried action
 # then looks better than a tried one, so that the first episodes try each state's actions in turn (Sutton and
 # Barto, section 2.6). Zero by default: the optimistic start, tried on the experiment, did not make its learning
-# curve fall more reliably and made the learnt execution slower than the oracle's (README "Where the Q tables start").
+# curve fall more reliably (README "Where the Q tables start").
 Q_INITS = ("zero", "optimistic")
 
 
