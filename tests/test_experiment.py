@@ -37,6 +37,10 @@ TINY = dict(strides=(2,), vision=False, seed=3)
     ("epsilon_decay_strides", -1, "epsilon_decay_strides must be a non-negative integer"),
     ("epsilon_decay_strides", 2.5, "epsilon_decay_strides must be a non-negative integer"),
     ("epsilon_decay_strides", True, "epsilon_decay_strides must be a non-negative integer"),
+    ("epsilon_hold_share", 1.0, "epsilon_hold_share must lie in \\[0, 1\\) .*got 1.0"),
+    ("epsilon_hold_share", -0.1, "epsilon_hold_share must lie in \\[0, 1\\) .*got -0.1"),
+    ("epsilon_hold_share", True, "epsilon_hold_share must lie in \\[0, 1\\) .*got True"),
+    ("epsilon_hold_share", "0.5", "epsilon_hold_share must lie in \\[0, 1\\) .*got '0.5'"),
     ("joint_action_deg", {"toe": 2.0}, "joint_action_deg: unknown joint\\(s\\) toe; known: hip, knee, ankle"),
     ("joint_action_deg", {"ankle": 3.0}, "joint_action_deg.ankle must be a whole number of .* \\(2 deg\\), got 3"),
     ("joint_action_deg", {"ankle": 0.0}, "joint_action_deg.ankle must be positive, got 0"),
@@ -86,6 +90,25 @@ def test_every_session_ends_its_learning_at_the_epsilon_of_a_25_stride_session()
                            MemorySink())
     decays = [a.config.epsilon_decay for a in session.agents.values()]
     assert len(decays) == 6 and decays == [pytest.approx(0.997490, abs=1e-6)] * 6
+
+
+def test_a_held_session_decays_over_the_episodes_after_its_hold_to_the_same_end():
+    # epsilon_hold_share 0.7 with epsilon_decay 0.95: a 25-stride session holds floor(17.5) = 17 episodes at 0.9 and
+    # decays over the other 8 by 0.95 ** (25 / 8) = 0.851895 an episode; a 100-stride one holds 70 and decays by
+    # 0.95 ** (25 / 30) = 0.958156. Both end at 0.9 * 0.95 ** 25 = 0.249651.
+    config = ExperimentConfig(epsilon_hold_share=0.7, epsilon_decay=0.95)
+    assert [config.epsilon_hold_for(n) for n in (25, 50, 75, 100)] == [17, 35, 52, 70]
+    assert config.epsilon_decay_for(25) == pytest.approx(0.851895, abs=1e-6)
+    assert config.epsilon_decay_for(100) == pytest.approx(0.958156, abs=1e-6)
+    for n in (25, 50, 75, 100):
+        hold, decay = config.epsilon_hold_for(n), config.epsilon_decay_for(n)
+        assert 0.9 * decay ** (n - hold) == pytest.approx(0.249651, abs=1e-6)
+    agent = config.agent_config("left", "knee", 0.01, 25)
+    assert (agent.epsilon_hold_episodes, agent.epsilon_decay) == (17, pytest.approx(0.851895, abs=1e-6))
+    # no session length (the agents' own check) and paper_threshold's constant threshold: no hold
+    assert config.epsilon_hold_for(None) == 0
+    assert ExperimentConfig(algorithm="paper_threshold", epsilon_hold_share=0.7).epsilon_hold_for(25) == 0
+    assert ExperimentConfig().epsilon_hold_for(100) == 0
 
 
 def test_a_joint_action_table_keeps_the_2_degree_spacing_for_that_joint_alone():

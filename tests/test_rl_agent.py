@@ -150,6 +150,20 @@ def test_epsilon_schedules_per_learning_episode():
     assert _one_step_episode(tb)[0].threshold == 0.1125  # the execution episode did not advance k
 
 
+def test_a_held_epsilon_starts_its_decay_after_the_hold():
+    # epsilon_hold_episodes 2: episodes 0 and 1 (and 2, whose k - hold is 0) explore at 0.9, then 0.45, 0.225;
+    # an execution episode in between does not count; paper_threshold's constant 0.45 ignores the hold.
+    tb = JointAgent(small(algorithm="paper_decay", epsilon=0.9, epsilon_decay=0.5, epsilon_hold_episodes=2),
+                    np.random.default_rng(2))
+    got = [_one_step_episode(tb)[0].threshold for _ in range(3)]
+    assert math.isnan(_one_step_episode(tb, "execute")[0].threshold)
+    got += [_one_step_episode(tb)[0].threshold for _ in range(2)]
+    assert got == [0.9, 0.9, 0.9, 0.45, 0.225]
+    pt = JointAgent(small(algorithm="paper_threshold", epsilon=0.9, epsilon_decay=0.5, epsilon_hold_episodes=2),
+                    np.random.default_rng(2))
+    assert [_one_step_episode(pt)[0].threshold for _ in range(4)] == [0.45] * 4
+
+
 def test_decisions_follow_an_independent_generator():
     # q_learning with epsilon 1, decay 1: explore always: u = random(), action = integers(4)
     agent = JointAgent(small(algorithm="q_learning"), np.random.default_rng(11))

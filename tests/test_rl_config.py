@@ -21,6 +21,12 @@ def test_positive_fields(field, value):
         AgentConfig(**{field: value})
 
 
+@pytest.mark.parametrize("value", [-1, 2.5, True, "3"])
+def test_epsilon_hold_episodes_is_a_non_negative_int(value):
+    with pytest.raises(ValueError, match=rf"^epsilon_hold_episodes must be an int >= 0, got {value!r}$"):
+        AgentConfig(epsilon_hold_episodes=value)
+
+
 def test_bounds_of_unit_interval_are_allowed():
     cfg = AgentConfig(epsilon=0.0, epsilon_decay=1.0, gamma=0.0)
     assert (cfg.epsilon, cfg.epsilon_decay, cfg.gamma) == (0.0, 1.0, 0.0)

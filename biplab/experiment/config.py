@@ -64,6 +64,11 @@ class ExperimentConfig:
     # the 100-stride session ended at 0.33 and its learning median came within 2x of execution's (README).
     # 0: epsilon_decay per episode whatever the session's length (runs recorded before this field).
     epsilon_decay_strides: int = 25
+    # The share of each session's learning episodes explored at epsilon itself before the decay starts: a session of
+    # n strides holds epsilon for its first floor(epsilon_hold_share * n) learning episodes and decays it over the
+    # rest (by epsilon_decay ** (epsilon_decay_strides / (n - hold)) an episode, so that it still ends where a
+    # 25-stride session decaying epsilon_decay an episode ends). 0: the decay starts at once.
+    epsilon_hold_share: float = 0.0
     gamma: float = 0.9  # the paper's lambda/gamma
     learning_rate: float = 0.5  # alpha of eq. (6)
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree
@@ -190,6 +195,10 @@ class ExperimentConfig:
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {value!r}")
+        share = self.epsilon_hold_share
+        if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0.0 <= share < 1.0:
+            raise ValueError(f"epsilon_hold_share must lie in [0, 1) (a share of each session's learning episodes), "
+                             f"got {share!r}")
         for name in ("learning_rate", "reward_alpha", "bin_width_deg", "max_step_deg", "vision_rate_hz",
                      "goal_tolerance_deg", "stuck_seconds", "lost_after_s", "action_deg", "settle_deg",
                      "iteration_max_s",
@@ -273,12 +282,20 @@ class ExperimentConfig:
         """The phases each session walks: learning, then execution unless ``execute`` is false."""
         return ("learn", "execute") if self.execute else ("learn",)
 
+    def epsilon_hold_for(self, n_strides: int | None) -> int:
+        """The learning episodes a session of ``n_strides`` explores at epsilon before its decay starts (0 with no
+        session length, or for an algorithm whose threshold does not decay)."""
+        if n_strides is None or not get_algorithm(self.algorithm).anneals:
+            return 0
+        return math.floor(self.epsilon_hold_share * n_strides)
+
     def epsilon_decay_for(self, n_strides: int | None) -> float:
         """The per-learning-episode decay of epsilon in a session of ``n_strides`` (None: ``epsilon_decay``; so
-        too for an algorithm whose threshold does not decay, ``paper_threshold``'s constant epsilon * decay)."""
+        too for an algorithm whose threshold does not decay, ``paper_threshold``'s constant epsilon * decay).
+        Stretched over the session's episodes past its hold (``epsilon_hold_for``)."""
         if not self.epsilon_decay_strides or n_strides is None or not get_algorithm(self.algorithm).anneals:
             return self.epsilon_decay
-        return self.epsilon_decay ** (self.epsilon_decay_strides / n_strides)
+        return self.epsilon_decay ** (self.epsilon_decay_strides / (n_strides - self.epsilon_hold_for(n_strides)))
 
     def agent_config(self, leg: str, joint: str, control_dt: float, n_strides: int | None = None) -> AgentConfig:
         """Return the agent config of one joint (in a session of ``n_strides``, which sets its epsilon decay).
@@ -293,6 +310,7 @@ class ExperimentConfig:
         return AgentConfig(algorithm=self.algorithm, lo_deg=-span, hi_deg=span, bin_width_deg=self.bin_width_deg,
                            max_step_deg=action, increments_per_side=per_side,
                            epsilon=self.epsilon, epsilon_decay=self.epsilon_decay_for(n_strides),
+                           epsilon_hold_episodes=self.epsilon_hold_for(n_strides),
                            learning_rate=self.learning_rate, gamma=self.gamma, reward_alpha=self.reward_alpha,
                            reward_form=self.reward_form, goal_tolerance_deg=self.goal_tolerance_deg,
                            lookup_values=self.lookup_values, goal_value=self.goal_value, q_init=self.q_init,

@@ -8,7 +8,7 @@ The paper (section 2.2) is read two ways, and each reading is an algorithm here,
 - ``paper_decay``: "almost all rewards are forgotten between episodes" read literally: at every episode end
   Q <- epsilon * Q. Within an episode, textbook epsilon-greedy with the same schedule as ``q_learning``.
 - ``q_learning``: textbook epsilon-greedy: explore when u < epsilon_k = epsilon * epsilon_decay ** k, with k the
-  number of completed learning episodes. No forgetting.
+  number of completed learning episodes past the first ``epsilon_hold_episodes`` (0 by default). No forgetting.
 
 The baselines (textbook epsilon-greedy with the ``q_learning`` schedule, no forgetting between episodes; what they
 add is per learning tick):
@@ -42,7 +42,7 @@ def _paper_threshold(config: AgentConfig, episode: int) -> float:
 
 
 def _textbook_epsilon(config: AgentConfig, episode: int) -> float:
-    return decayed_epsilon(config.epsilon, config.epsilon_decay, episode)
+    return decayed_epsilon(config.epsilon, config.epsilon_decay, max(0, episode - config.epsilon_hold_episodes))
 
 
 @dataclass(frozen=True)

@@ -82,6 +82,9 @@ class AgentConfig:
     epsilon: float = 0.9
     # Per-learning-episode decay of epsilon (paper_threshold multiplies it in once, as the paper writes).
     epsilon_decay: float = 0.99
+    # Learning episodes explored at epsilon itself before the decay starts: episode k's epsilon is
+    # epsilon * epsilon_decay ** max(0, k - epsilon_hold_episodes) (0: the decay starts at once).
+    epsilon_hold_episodes: int = 0
     # Step size of eq. (6).
     learning_rate: float = 0.5
     # Discount of eq. (6) (the paper's lambda).
@@ -126,6 +129,9 @@ class AgentConfig:
             _in_unit_interval(name, getattr(self, name))
         if not (0.0 <= self.kappa < math.inf):
             raise ValueError(f"kappa must be >= 0 and finite, got {self.kappa!r}")
+        if (isinstance(self.epsilon_hold_episodes, bool) or not isinstance(self.epsilon_hold_episodes, int)
+                or self.epsilon_hold_episodes < 0):
+            raise ValueError(f"epsilon_hold_episodes must be an int >= 0, got {self.epsilon_hold_episodes!r}")
         if isinstance(self.planning_steps, bool) or not isinstance(self.planning_steps, int) or self.planning_steps < 0:
             raise ValueError(f"planning_steps must be an int >= 0, got {self.planning_steps!r}")
         if self.algorithm == "ruql" and self.learning_rate > 1.0:
