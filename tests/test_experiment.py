@@ -72,24 +72,35 @@ def test_a_recorded_config_without_a_timestep_is_the_1_ms_it_ran_at():
 
 
 def test_every_session_ends_its_learning_at_the_epsilon_of_a_25_stride_session():
-    # epsilon_decay = 0.99 is per episode of a 25-stride session: 0.9 * 0.99 ** 25 = 0.70 after its 25 episodes.
-    # A 100-stride session decays by 0.99 ** (25 / 100) = 0.997490 per episode, which after 100 episodes is the
-    # same 0.9 * 0.99 ** 25; a 50-stride one by 0.99 ** 0.5 = 0.994987.
-    config = ExperimentConfig()
+    # Without a hold, epsilon_decay = 0.99 is per episode of a 25-stride session: 0.9 * 0.99 ** 25 = 0.70 after its
+    # 25 episodes. A 100-stride session decays by 0.99 ** (25 / 100) = 0.997490 per episode, which after 100
+    # episodes is the same 0.9 * 0.99 ** 25; a 50-stride one by 0.99 ** 0.5 = 0.994987.
+    config = ExperimentConfig(epsilon_decay=0.99, epsilon_hold_share=0.0)
     assert config.epsilon_decay_for(25) == 0.99
     assert config.epsilon_decay_for(100) == pytest.approx(0.997490, abs=1e-6)
     assert config.epsilon_decay_for(50) == pytest.approx(0.994987, abs=1e-6)
     for n in (25, 50, 75, 100):
         assert 0.9 * config.epsilon_decay_for(n) ** n == pytest.approx(0.9 * 0.99**25)  # 0.7001
-    assert ExperimentConfig(epsilon_decay_strides=0).epsilon_decay_for(100) == 0.99  # per episode, as before
-    # paper_threshold's threshold is the constant epsilon * epsilon_decay (0.891), whatever the session's length
-    assert ExperimentConfig(algorithm="paper_threshold").epsilon_decay_for(100) == 0.99
-    assert ExperimentConfig.from_recorded({"seed": 4}).epsilon_decay_strides == 0  # runs before the field
+    assert dataclasses.replace(config, epsilon_decay_strides=0).epsilon_decay_for(100) == 0.99  # per episode
+    # The default holds 0.9 for floor(0.75 n) episodes, 18, 37, 56 and 75, then decays 0.93 ** (25 / (n - hold)):
+    # 0.93 ** (25 / 7) = 0.771683 for 25 strides, 0.93 ** (25 / 25) = 0.93 for 100; each ends at
+    # 0.9 * 0.93 ** 25 = 0.146662.
+    default = ExperimentConfig()
+    assert [default.epsilon_hold_for(n) for n in (25, 50, 75, 100)] == [18, 37, 56, 75]
+    assert default.epsilon_decay_for(25) == pytest.approx(0.771683, abs=1e-6)
+    assert default.epsilon_decay_for(100) == pytest.approx(0.93, abs=1e-12)
+    for n in (25, 50, 75, 100):
+        end = 0.9 * default.epsilon_decay_for(n) ** (n - default.epsilon_hold_for(n))
+        assert end == pytest.approx(0.146662, abs=1e-6)
+    # paper_threshold's threshold is the constant epsilon * epsilon_decay (0.837), whatever the session's length
+    assert ExperimentConfig(algorithm="paper_threshold").epsilon_decay_for(100) == 0.93
+    recorded = ExperimentConfig.from_recorded({"seed": 4})  # a run from before either field
+    assert (recorded.epsilon_decay_strides, recorded.epsilon_hold_share) == (0, 0.0)
     # The session hands its own length to its agents.
     session = loop.Session(ExperimentConfig(strides=(100,), vision=False), 0, np.random.SeedSequence(0), "t",
                            MemorySink())
-    decays = [a.config.epsilon_decay for a in session.agents.values()]
-    assert len(decays) == 6 and decays == [pytest.approx(0.997490, abs=1e-6)] * 6
+    given = [(a.config.epsilon_decay, a.config.epsilon_hold_episodes) for a in session.agents.values()]
+    assert len(given) == 6 and given == [(pytest.approx(0.93, abs=1e-12), 75)] * 6
 
 
 def test_a_held_session_decays_over_the_episodes_after_its_hold_to_the_same_end():
@@ -108,7 +119,7 @@ def test_a_held_session_decays_over_the_episodes_after_its_hold_to_the_same_end(
     # no session length (the agents' own check) and paper_threshold's constant threshold: no hold
     assert config.epsilon_hold_for(None) == 0
     assert ExperimentConfig(algorithm="paper_threshold", epsilon_hold_share=0.7).epsilon_hold_for(25) == 0
-    assert ExperimentConfig().epsilon_hold_for(100) == 0
+    assert ExperimentConfig(epsilon_hold_share=0.0).epsilon_hold_for(100) == 0
 
 
 def test_a_joint_action_table_keeps_the_2_degree_spacing_for_that_joint_alone():

@@ -37,6 +37,12 @@ def test_the_grid_is_one_run_per_seed_change_and_algorithm():
     assert (cfg.strides, cfg.execute, cfg.vision, cfg.change, cfg.change_at(20)) == ((20,), False, False,
                                                                                       "weak_servo", 11)
     assert not {"seed", "algorithm", "change"} & set(plan.base) and plan.base["study"] == "forgetting"
+    # The study's schedule decays from the first stride (no hold), 0.9 * 0.99 ** (k * 25 / 20): 0.9 at the first
+    # stride, 0.9 * 0.99 ** 12.5 = 0.794 at the change's (k = 10), unless --set gives another.
+    assert (cfg.epsilon_hold_for(20), cfg.epsilon_decay_for(20)) == (0, pytest.approx(0.99 ** 1.25, abs=1e-12))
+    assert 0.9 * cfg.epsilon_decay_for(20) ** 10 == pytest.approx(0.794, abs=1e-3)
+    held = grid.study_plan([0], ["q_learning"], ["none"], 20, sets={"epsilon_hold_share": 0.5}).tasks[0].config
+    assert ExperimentConfig.from_mapping(held).epsilon_hold_for(20) == 10
     for bad, match in [(dict(algorithms=["sarsa"]), "--algorithms: unknown sarsa"),
                        (dict(changes=["flood"]), "--changes: unknown flood"), (dict(strides=3), "--strides")]:
         with pytest.raises(ValueError, match=match):

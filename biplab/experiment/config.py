@@ -24,7 +24,7 @@ LEGACY_TIMESTEP_S = 0.001  # the physics step of runs recorded before ``physics_
 LEGACY = {"physics_timestep_s": LEGACY_TIMESTEP_S, "lookup_values": "q", "goal_value": "absorbing",
           "obstacle_clearance_m": 0.0, "target_clearance_m": 0.0,
           "vision_relabel": False, "vision_keep_clearer": False, "stop_from_feet": False,
-          "epsilon_decay_strides": 0}
+          "epsilon_decay_strides": 0, "epsilon_hold_share": 0.0}
 VISION_FRAMES = ("step", "rate")
 
 
@@ -56,19 +56,21 @@ class ExperimentConfig:
     algorithm: str = "paper_decay"
     joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
     epsilon: float = 0.9
-    epsilon_decay: float = 0.99  # per learning episode of an epsilon_decay_strides session (below)
+    epsilon_decay: float = 0.93  # per learning episode of an epsilon_decay_strides session (below)
     # The exploration schedule spans each session's learning phase, as cleanrl's spans a whole run: a session of n
-    # strides decays epsilon by epsilon_decay ** (epsilon_decay_strides / n) per learning episode, so that each
-    # session's learning ends at the epsilon a 25-stride one ends at (0.9 * 0.99 ** 25 = 0.70) and the four
-    # sessions learn on one schedule stretched to their length. Decayed by 0.99 per episode whatever the length,
-    # the 100-stride session ended at 0.33 and its learning median came within 2x of execution's (README).
+    # strides explores at epsilon for its first floor(epsilon_hold_share * n) learning episodes, then decays it by
+    # epsilon_decay ** (epsilon_decay_strides / (n - hold)) an episode, so that every session's learning ends at
+    # the epsilon a 25-stride one decaying epsilon_decay an episode ends at (0.9 * 0.93 ** 25 = 0.147), whatever
+    # its length: the four sessions learn on one schedule stretched to their length. Held for three quarters of the
+    # session, the learning median stays that of exploring (at least twice execution's) while the last strides,
+    # nearly greedy, show what was learnt: item 5's learning-falls check, the first five strides against the last
+    # five, missed 24 of the 160 ankle cells of seeds 0-19 when the decay ran over the whole session to 0.70
+    # (README "Across seeds"). Decayed by 0.99 per episode whatever the length, the 100-stride session ended at
+    # 0.33 and its learning median came within 2x of execution's.
     # 0: epsilon_decay per episode whatever the session's length (runs recorded before this field).
     epsilon_decay_strides: int = 25
-    # The share of each session's learning episodes explored at epsilon itself before the decay starts: a session of
-    # n strides holds epsilon for its first floor(epsilon_hold_share * n) learning episodes and decays it over the
-    # rest (by epsilon_decay ** (epsilon_decay_strides / (n - hold)) an episode, so that it still ends where a
-    # 25-stride session decaying epsilon_decay an episode ends). 0: the decay starts at once.
-    epsilon_hold_share: float = 0.0
+    # 0: the decay starts at once (runs recorded before this field; 0.99 then, ending at 0.70).
+    epsilon_hold_share: float = 0.75
     gamma: float = 0.9  # the paper's lambda/gamma
     learning_rate: float = 0.5  # alpha of eq. (6)
     reward_alpha: float = 0.1  # alpha of eq. (5), per degree

@@ -81,9 +81,10 @@ class AgentConfig:
     # Exploration parameter (and, for paper_decay, the per-episode retention factor of the Q table).
     epsilon: float = 0.9
     # Per-learning-episode decay of epsilon (paper_threshold multiplies it in once, as the paper writes).
-    epsilon_decay: float = 0.99
+    epsilon_decay: float = 0.93
     # Learning episodes explored at epsilon itself before the decay starts: episode k's epsilon is
-    # epsilon * epsilon_decay ** max(0, k - epsilon_hold_episodes) (0: the decay starts at once).
+    # epsilon * epsilon_decay ** max(0, k - epsilon_hold_episodes) (0: the decay starts at once; the experiment
+    # holds three quarters of each session's learning, ExperimentConfig.epsilon_hold_share).
     epsilon_hold_episodes: int = 0
     # Step size of eq. (6).
     learning_rate: float = 0.5

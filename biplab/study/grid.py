@@ -24,6 +24,11 @@ DEFAULT_SEEDS = 10
 DEFAULT_STRIDES = 20
 MIN_STRIDES = 4  # at least two strides before the change
 RUN_AXES = ("seed", "algorithm", "change")  # what varies between a study's runs
+# The study's exploration schedule: decayed from the first stride (no hold) to 0.9 * 0.99 ** 25 = 0.70, the
+# experiment's schedule before its hold. The study asks how learning recovers from a change at the session's middle;
+# the experiment's hold (epsilon_hold_share 0.75) would keep that recovery at the first stride's epsilon. ``--set``
+# may give others.
+STUDY_SCHEDULE = {"epsilon_decay": 0.99, "epsilon_hold_share": 0.0}
 # Each algorithm's tuned hyper-parameters: the value ``python -m biplab.study.tune`` chose for it (the same budget
 # for every algorithm, three values of one parameter on seeds 9000-9002; README "Baselines"). A study runs every
 # algorithm at its own tuned values, unless ``--set`` fixes that key for all of them.
@@ -68,7 +73,7 @@ def study_plan(seeds: list[int], algorithms: list[str] | None = None, changes: l
     fixed = [k for k in sets if k in RUN_AXES]
     if fixed:
         raise ValueError(f"--set {fixed[0]}: a study's {fixed[0]}s are given with --{fixed[0]}s")
-    data = dict(dict(strides=[strides], execute=False, vision=False, change_stride=0), **sets)
+    data = dict(dict(strides=[strides], execute=False, vision=False, change_stride=0, **STUDY_SCHEDULE), **sets)
     tasks = []
     for seed in seeds:
         for change in changes:
