@@ -62,14 +62,15 @@ class ExperimentConfig:
     # epsilon_decay ** (epsilon_decay_strides / (n - hold)) an episode, so that every session's learning ends at
     # the epsilon a 25-stride one decaying epsilon_decay an episode ends at (0.9 * 0.93 ** 25 = 0.147), whatever
     # its length: the four sessions learn on one schedule stretched to their length. Held for three quarters of the
-    # session, the learning median stays that of exploring (at least twice execution's) while the last strides,
-    # nearly greedy, show what was learnt: item 5's learning-falls check, the first five strides against the last
-    # five, missed 24 of the 160 ankle cells of seeds 0-19 when the decay ran over the whole session to 0.70
-    # (README "Across seeds"). Decayed by 0.99 per episode whatever the length, the 100-stride session ended at
-    # 0.33 and its learning median came within 2x of execution's.
+    # session, the learning median stays that of exploring (twice execution's or more in 477 of the 480 cells of
+    # seeds 0-19) while the last strides, nearly greedy, show what was learnt: item 5's learning-falls check, the
+    # first five strides against the last five, missed 24 of the 160 ankle cells of seeds 0-19 when the decay ran
+    # over the whole session to 0.70, and misses 1 of 480 cells with the hold (README "The exploration schedule").
+    # Decayed by 0.99 per episode whatever the length, the 100-stride session ended at 0.33 and its learning median
+    # came within 2x of execution's.
     # 0: epsilon_decay per episode whatever the session's length (runs recorded before this field).
     epsilon_decay_strides: int = 25
-    # 0: the decay starts at once (runs recorded before this field; 0.99 then, ending at 0.70).
+    # 0: the decay starts at once, as in runs recorded before this field (their epsilon_decay 0.99 ended at 0.70).
     epsilon_hold_share: float = 0.75
     gamma: float = 0.9  # the paper's lambda/gamma
     learning_rate: float = 0.5  # alpha of eq. (6)

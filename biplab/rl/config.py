@@ -2,7 +2,7 @@
 
 The paper (section 2.2) names epsilon, learning rate, epsilon decay and discount but gives no values; the
 defaults below are the experiment's (``biplab.experiment.config.ExperimentConfig``, which a test keeps in step):
-the forgetting rule ``paper_decay``, a 10 ms control tick, 2-degree bins and goal tolerance, steps of up to 8 degrees.
+the forgetting rule ``paper_decay``, a 10 ms control tick, 2-degree bins and goal tolerance, steps of up to 6 degrees.
 The paper writes "alpha" for both the reward's rate (eq. 5) and the learning rate (eq. 6), and both
 "lambda" and "gamma" for the discount: here they are ``reward_alpha``, ``learning_rate`` and ``gamma``.
 """
