@@ -56,7 +56,7 @@ class ExperimentConfig:
     algorithm: str = "paper_decay"
     joint_order: tuple[str, ...] = ("hip", "knee", "ankle")  # the paper's hierarchy: who starts first in a swing
     epsilon: float = 0.9
-    epsilon_decay: float = 0.93  # per learning episode of an epsilon_decay_strides session (below)
+    epsilon_decay: float = 0.93  # per learning episode of an epsilon_decay_strides session with no hold (below)
     # The exploration schedule spans each session's learning phase, as cleanrl's spans a whole run: a session of n
     # strides explores at epsilon for its first floor(epsilon_hold_share * n) learning episodes, then decays it by
     # epsilon_decay ** (epsilon_decay_strides / (n - hold)) an episode, so that every session's learning ends at
